@@ -1,0 +1,3 @@
+from v2f_cli.cli import main
+
+main()
