@@ -1,0 +1,1 @@
+"""The learner: networks, normalisation, per-objective GAE and the PPO update."""
