@@ -1,0 +1,221 @@
+"""Running statistics for observation normalisation and per-objective reward scaling.
+
+All statistics are numpy float64 (float32 loses digits of a mean after a few
+million samples). ``state_dict()`` holds only plain lists, floats and bools,
+so it survives JSON and ``torch.load(..., weights_only=True)``; what the
+policy needs at eval time travels with the checkpoint (STYLE.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+
+def _shape(shape: int | Sequence[int]) -> tuple[int, ...]:
+    return (int(shape),) if isinstance(shape, int | np.integer) else tuple(int(s) for s in shape)
+
+
+class RunningMeanStd:
+    """Mean and (population) variance of a stream of batches.
+
+    ``update`` merges a batch's moments with Chan et al.'s parallel form of
+    Welford's algorithm, which stays accurate for large counts and needs no
+    per-sample loop. Before the first update the mean is 0 and the variance 1,
+    so normalising with fresh statistics is the identity.
+    """
+
+    def __init__(self, shape: int | Sequence[int] = ()):
+        self.shape = _shape(shape)
+        self.mean = np.zeros(self.shape, np.float64)
+        self.var = np.ones(self.shape, np.float64)
+        self.count = 0.0
+
+    def update(self, batch: Any) -> None:
+        """Merge a batch of shape (B, *shape)."""
+        x = np.asarray(batch, dtype=np.float64)
+        if x.shape[1:] != self.shape:
+            raise ValueError(f"batch must be (B, *{self.shape}), got shape {x.shape}")
+        n = x.shape[0]
+        if n == 0:
+            return
+        self.update_from_moments(x.mean(axis=0), x.var(axis=0), n)
+
+    def update_from_moments(self, batch_mean: Any, batch_var: Any, batch_count: float) -> None:
+        """Merge a batch given by its mean, population variance and size."""
+        total = self.count + batch_count
+        delta = batch_mean - self.mean
+        m2 = (
+            self.var * self.count
+            + batch_var * batch_count
+            + delta**2 * (self.count * batch_count / total)
+        )
+        self.mean = self.mean + delta * (batch_count / total)
+        self.var = m2 / total
+        self.count = float(total)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "shape": list(self.shape),
+            "mean": np.asarray(self.mean).tolist(),
+            "var": np.asarray(self.var).tolist(),
+            "count": float(self.count),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        shape = _shape(state["shape"])
+        if shape != self.shape:
+            raise ValueError(f"statistics are for shape {shape}, this one has shape {self.shape}")
+        self.mean = np.asarray(state["mean"], np.float64).reshape(shape)
+        self.var = np.asarray(state["var"], np.float64).reshape(shape)
+        self.count = float(state["count"])
+
+
+class ObsNormalizer:
+    """``clip((obs - mean) / sqrt(var + eps), -clip, clip)`` with running statistics.
+
+    ``freeze()`` stops updates (evaluation, or after a warm-up), so the
+    policy sees a fixed input transform.
+    """
+
+    def __init__(self, shape: int | Sequence[int], clip: float = 10.0, eps: float = 1e-8):
+        self.rms = RunningMeanStd(shape)
+        self.clip = float(clip)
+        self.eps = float(eps)
+        self.frozen = False
+
+    def freeze(self) -> None:
+        self.frozen = True
+
+    def unfreeze(self) -> None:
+        self.frozen = False
+
+    def normalize(self, obs: Any, update: bool) -> np.ndarray:
+        """Normalise a batch (B, *shape) or one observation (*shape); float32 out.
+
+        With ``update`` (and not frozen) the batch first enters the statistics,
+        so the first batch is already normalised by itself.
+        """
+        x = np.asarray(obs, dtype=np.float64)
+        if update and not self.frozen:
+            self.rms.update(x[None] if x.shape == self.rms.shape else x)
+        z = (x - self.rms.mean) / np.sqrt(self.rms.var + self.eps)
+        return np.clip(z, -self.clip, self.clip).astype(np.float32)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "rms": self.rms.state_dict(),
+            "clip": self.clip,
+            "eps": self.eps,
+            "frozen": self.frozen,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.rms.load_state_dict(state["rms"])
+        self.clip = float(state["clip"])
+        self.eps = float(state["eps"])
+        self.frozen = bool(state["frozen"])
+
+
+class RewardScaler:
+    """Per-objective PPO reward scaling.
+
+    Each env keeps a running discounted return per objective,
+    ``G <- gamma * G + r``, reset to 0 after a step with ``done`` (the next
+    reward belongs to a new episode, whether the last one terminated or was
+    truncated). Reward component i is divided by the standard deviation of
+    G_i, so objectives on wildly different scales (Ant's survive ~1 per step,
+    contact ~1e-3) reach the critics on comparable scales. The mean is not
+    subtracted: that would change which behaviour is rewarded.
+
+    The scaling is per objective and independent: objective j's rewards never
+    change objective i's scale. It reshapes the learning signal only; logged
+    returns, the CCS and explanations use raw rewards.
+    """
+
+    def __init__(
+        self,
+        n_objectives: int,
+        gamma: float,
+        eps: float = 1e-8,
+        clip: float | None = None,
+    ):
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+        self.n_objectives = int(n_objectives)
+        self.gamma = float(gamma)
+        self.eps = float(eps)
+        self.clip = None if clip is None else float(clip)
+        self.rms = RunningMeanStd((self.n_objectives,))
+        self.returns: np.ndarray | None = None  # (N, I), created on first call
+        self.frozen = False
+
+    def freeze(self) -> None:
+        self.frozen = True
+
+    def unfreeze(self) -> None:
+        self.frozen = False
+
+    def reset(self) -> None:
+        """Forget the per-env return traces (for example after the envs were reset)."""
+        self.returns = None
+
+    @property
+    def std(self) -> np.ndarray:
+        """The current divisor per objective, (I,)."""
+        return np.sqrt(self.rms.var + self.eps)
+
+    def scale(self, rewards: Any, done: Any, update: bool = True) -> np.ndarray:
+        """Scale one vector step's rewards (N, I); ``done`` is (N,) bool. float32 out.
+
+        ``update=False`` (or a frozen scaler) scales with the current statistics
+        and leaves everything, the return traces included, untouched.
+        """
+        r = np.asarray(rewards, dtype=np.float64)
+        d = np.asarray(done, dtype=bool)
+        if r.ndim != 2 or r.shape[1] != self.n_objectives:
+            raise ValueError(f"rewards must be (N, {self.n_objectives}), got shape {r.shape}")
+        if d.shape != r.shape[:1]:
+            raise ValueError(f"done must be ({r.shape[0]},), got shape {d.shape}")
+        if update and not self.frozen:
+            if self.returns is None:
+                self.returns = np.zeros_like(r)
+            elif self.returns.shape != r.shape:
+                raise ValueError(
+                    f"scaler tracks {self.returns.shape[0]} envs, got rewards for {r.shape[0]}; "
+                    "call reset() when the number of envs changes"
+                )
+            self.returns = self.gamma * self.returns + r
+            self.rms.update(self.returns)
+            self.returns[d] = 0.0
+        out = r / self.std
+        if self.clip is not None:
+            out = np.clip(out, -self.clip, self.clip)
+        return out.astype(np.float32)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "n_objectives": self.n_objectives,
+            "gamma": self.gamma,
+            "eps": self.eps,
+            "clip": self.clip,
+            "rms": self.rms.state_dict(),
+            "returns": None if self.returns is None else self.returns.tolist(),
+            "frozen": self.frozen,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if int(state["n_objectives"]) != self.n_objectives:
+            raise ValueError(
+                f"scaler state is for {state['n_objectives']} objectives, "
+                f"this one has {self.n_objectives}"
+            )
+        self.gamma = float(state["gamma"])
+        self.eps = float(state["eps"])
+        self.clip = None if state["clip"] is None else float(state["clip"])
+        self.rms.load_state_dict(state["rms"])
+        ret = state["returns"]
+        self.returns = None if ret is None else np.asarray(ret, np.float64)
+        self.frozen = bool(state["frozen"])
