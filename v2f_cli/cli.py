@@ -5,7 +5,8 @@ from __future__ import annotations
 import typer
 
 from v2f_cli import __version__
-from v2f_cli.commands import ccs, compare, envs, eval as eval_cmd, explain, runs, train
+from v2f_cli.commands import ccs, compare, envs, explain, runs, train
+from v2f_cli.commands import eval as eval_cmd
 
 app = typer.Typer(
     name="v2f",

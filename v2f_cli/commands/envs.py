@@ -1,10 +1,49 @@
-"""`v2f envs`: not built yet."""
+"""`v2f envs`: the environment presets and their objectives."""
 
 from __future__ import annotations
 
-from v2f_cli.errors import fail
+from typing import Literal
+
+import typer
+from rich.table import Table
+
+from v2f_cli.envs.presets import MO_PREFIX, EnvPreset, all_presets
+from v2f_cli.errors import user_errors
+from v2f_cli.report.console import print_json, stdout_console
 
 
-def envs() -> None:
-    """Not built yet."""
-    raise fail("'v2f envs' is not built yet")
+def presets_table(presets: list[EnvPreset]) -> Table:
+    table = Table(title="Environment presets", show_lines=True)
+    table.add_column("env", style="bold")
+    table.add_column("simulator")
+    table.add_column("objectives (name, label: phrase, direction)")
+    for p in presets:
+        objs = "\n".join(f"{o.name}, {o.short}: {o.phrase} ({o.direction})" for o in p.objectives)
+        sim = p.gym_id if p.source != "toy" else "toy (closed-form CCS)"
+        table.add_row(p.name, sim, objs)
+    table.caption = f"Also: {MO_PREFIX}<id> for any MO-Gymnasium env (needs the 'mo' extra)."
+    return table
+
+
+@user_errors
+def envs(
+    format: Literal["table", "json"] = typer.Option("table", "--format", help="table or json."),
+) -> None:
+    """List the environment presets, each with its objectives."""
+    presets = list(all_presets().values())
+    if format == "json":
+        print_json(
+            [
+                {
+                    "name": p.name,
+                    "description": p.description,
+                    "source": p.source,
+                    "gym_id": p.gym_id,
+                    "activity": p.vocabulary.activity,
+                    "objectives": [o.model_dump() for o in p.objectives],
+                }
+                for p in presets
+            ]
+        )
+        return
+    stdout_console().print(presets_table(presets))

@@ -1,7 +1,61 @@
-"""`v2f runs`: the run registry."""
+"""`v2f runs list` and `v2f runs show RUN`: the run registry."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Literal
+
 import typer
+from rich.table import Table
+
+from v2f_cli.commands.options import RUNS_DIR
+from v2f_cli.errors import user_errors
+from v2f_cli.registry.run_record import RunRecord
+from v2f_cli.registry.runs import list_runs, open_run, resolve_runs_dir, shown_status
+from v2f_cli.report.console import print_json, stdout_console
 
 app = typer.Typer(help="List and inspect runs in the registry.", no_args_is_help=True)
+
+STATUS_STYLE = {"finished": "green", "failed": "red", "interrupted": "yellow"}
+
+
+def runs_table(records: list[RunRecord], runs_dir: Path) -> Table:
+    table = Table(title=f"Runs in {runs_dir}")
+    for col in ("id", "env", "algorithm", "status", "steps", "created"):
+        table.add_column(col, justify="right" if col == "steps" else "left")
+    for r in records:
+        status = shown_status(r)
+        style = STATUS_STYLE.get(status, "cyan")
+        table.add_row(
+            r.id, r.env, r.label, f"[{style}]{status}[/]", f"{r.totals.steps:,}", r.created
+        )
+    if not records:
+        table.caption = "No runs yet: start one with 'v2f train ant'."
+    return table
+
+
+@app.command("list")
+@user_errors
+def list_command(
+    runs_dir: Path | None = RUNS_DIR,
+    format: Literal["table", "json"] = typer.Option("table", "--format", help="table or json."),
+) -> None:
+    """A table of every run: id, env, algorithm, status, steps, created."""
+    root = resolve_runs_dir(runs_dir)
+    records = [record for _, record in list_runs(root)]
+    if format == "json":
+        print_json([r.model_dump(mode="json") | {"shown_status": shown_status(r)} for r in records])
+        return
+    stdout_console().print(runs_table(records, root))
+
+
+@app.command("show")
+@user_errors
+def show_command(
+    run: str = typer.Argument(..., help="Run id (in the runs dir) or path to a run folder."),
+    runs_dir: Path | None = RUNS_DIR,
+) -> None:
+    """The full run record of one run, as JSON."""
+    folder = open_run(run, resolve_runs_dir(runs_dir))
+    record = folder.load()
+    print_json(record.model_dump(mode="json") | {"shown_status": shown_status(record)})

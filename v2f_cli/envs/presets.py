@@ -1,0 +1,157 @@
+"""Environment presets: which simulator to build and how to read its reward vector.
+
+Presets are data. The built-in ones live as JSON files next to this module; a
+user adds their own (or overrides a built-in) by putting files of the same shape
+in a folder named by ``V2F_PRESETS_PATH`` (several folders separated by ``:``).
+
+Three sources are understood:
+
+* ``gymnasium``: a Gymnasium id whose step ``info`` carries the reward
+  components under ``info_keys``; their sum is the env's scalar reward.
+* ``toy``: the closed-form task in :mod:`v2f_cli.envs.toy`.
+* ``mo-gymnasium``: any MO-Gymnasium id (``v2f train mo:<id>``), whose reward
+  is already a vector. The scalar reward is the plain sum of the components.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import json
+import os
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from v2f_cli.envs.vocab import Objective, Vocabulary
+from v2f_cli.errors import UserError
+
+MO_PREFIX = "mo:"
+MO_INSTALL_HINT = (
+    "install the 'mo' extra: pip install 'v2f[mo]' (or .venv/bin/pip install mo-gymnasium)"
+)
+
+
+class EnvPreset(BaseModel):
+    """How to build one environment and name its objectives."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str
+    description: str = ""
+    source: Literal["gymnasium", "toy", "mo-gymnasium"]
+    gym_id: str = Field(default="", description="Gymnasium or MO-Gymnasium id.")
+    info_keys: list[str] = Field(
+        default_factory=list, description="Step-info keys of the reward components, in order."
+    )
+    kwargs: dict[str, Any] = Field(default_factory=dict, description="Passed to gym.make.")
+    vocabulary: Vocabulary
+
+    @property
+    def objectives(self) -> list[Objective]:
+        return self.vocabulary.objectives
+
+    @property
+    def objective_names(self) -> list[str]:
+        return self.vocabulary.names
+
+    @property
+    def n_objectives(self) -> int:
+        return len(self.vocabulary.objectives)
+
+    def objective_index(self, name: str) -> int:
+        """Index of an objective by name or short label; a UserError lists the valid ones."""
+        for i, o in enumerate(self.objectives):
+            if name in (o.name, o.short):
+                return i
+        valid = ", ".join(self.objective_names)
+        raise UserError(f"unknown objective '{name}' for env '{self.name}'; choose one of: {valid}")
+
+
+def _toy_preset(name: str, n_objectives: int) -> EnvPreset:
+    objectives = [
+        Objective(
+            name=f"target{i + 1}",
+            short=f"R{i + 1}",
+            phrase=f"closeness to target {i + 1}",
+            direction="maximize",
+        )
+        for i in range(n_objectives)
+    ]
+    return EnvPreset(
+        name=name,
+        description=f"Closed-form test task: {n_objectives} conflicting targets, known CCS.",
+        source="toy",
+        kwargs={"n_objectives": n_objectives, "horizon": 8},
+        vocabulary=Vocabulary(objectives=objectives, activity="steer between the targets"),
+    )
+
+
+def _load_preset_file(path: Path) -> EnvPreset:
+    try:
+        return EnvPreset.model_validate(json.loads(path.read_text()))
+    except (OSError, json.JSONDecodeError, ValidationError) as err:
+        first = str(err).splitlines()[0]
+        raise UserError(f"preset file {path} is not a valid preset: {first}") from None
+
+
+@lru_cache(maxsize=8)
+def _presets_for(search_path: str) -> dict[str, EnvPreset]:
+    presets = {p.name: p for p in (_toy_preset("toy", 2), _toy_preset("toy3", 3))}
+    builtin = importlib.resources.files("v2f_cli.envs") / "presets"
+    for entry in sorted(builtin.iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".json"):
+            preset = EnvPreset.model_validate(json.loads(entry.read_text()))
+            presets[preset.name] = preset
+    for folder in filter(None, search_path.split(os.pathsep)):
+        for path in sorted(Path(folder).glob("*.json")):
+            preset = _load_preset_file(path)
+            presets[preset.name] = preset
+    return presets
+
+
+def all_presets() -> dict[str, EnvPreset]:
+    """Every known preset by name: simulators first, the toy tasks last."""
+    presets = _presets_for(os.environ.get("V2F_PRESETS_PATH", ""))
+    order = sorted(presets.values(), key=lambda p: (p.source == "toy", p.name))
+    return {p.name: p for p in order}
+
+
+def _mo_preset(gym_id: str) -> EnvPreset:
+    try:
+        import mo_gymnasium  # noqa: F401
+    except ImportError:
+        raise UserError(f"'{MO_PREFIX}{gym_id}' needs MO-Gymnasium; {MO_INSTALL_HINT}") from None
+    import gymnasium as gym
+
+    try:
+        env = gym.make(gym_id)
+    except Exception as err:  # gymnasium raises several types for unknown ids
+        raise UserError(f"MO-Gymnasium cannot make '{gym_id}': {err}") from None
+    n = int(env.unwrapped.reward_space.shape[0])
+    env.close()
+    objectives = [
+        Objective(
+            name=f"r{i + 1}", short=f"R{i + 1}", phrase=f"reward {i + 1}", direction="maximize"
+        )
+        for i in range(n)
+    ]
+    return EnvPreset(
+        name=f"{MO_PREFIX}{gym_id}",
+        description=f"MO-Gymnasium {gym_id}",
+        source="mo-gymnasium",
+        gym_id=gym_id,
+        vocabulary=Vocabulary(objectives=objectives),
+    )
+
+
+def get_preset(name: str) -> EnvPreset:
+    """Look a preset up by name; an unknown name lists the known ones."""
+    if name.startswith(MO_PREFIX):
+        return _mo_preset(name[len(MO_PREFIX) :])
+    presets = all_presets()
+    if name not in presets:
+        known = ", ".join(sorted(presets))
+        raise UserError(f"unknown env '{name}'; known presets: {known} (or mo:<MO-Gymnasium id>)")
+    return presets[name]

@@ -1,0 +1,1 @@
+"""The run registry: run folders, their record, the MCAP log and checkpoints."""
