@@ -119,6 +119,8 @@ def explained_variance(pred: torch.Tensor, target: torch.Tensor) -> list[float]:
 
 def _check_batch(batch: RolloutBatch, weight: torch.Tensor, n_objectives: int) -> None:
     b = len(batch)
+    if b == 0:
+        raise ValueError("batch is empty: a PPO update needs at least one sample")
     for name in ("obs", "actions", "logprobs", "advantages", "returns", "values"):
         x = getattr(batch, name)
         if x.shape[0] != b:
