@@ -1,10 +1,113 @@
-"""`v2f ccs`: not built yet."""
+"""`v2f ccs`: the convex coverage set of a set of value vectors.
+
+Thin: read and check the points, hand them to the CCS engine, print a table or one
+JSON object. `v2f ccs RUN` (a run folder) is a later issue.
+"""
 
 from __future__ import annotations
 
-from v2f_cli.errors import fail
+import json
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from v2f_cli.ccs.corners import corner_weights
+from v2f_cli.ccs.metrics import hypervolume
+from v2f_cli.ccs.points_io import default_reference, load_points, parse_ref
+from v2f_cli.ccs.prune import ccs_indices
+from v2f_cli.errors import fail, user_errors
 
 
-def ccs() -> None:
-    """Not built yet."""
-    raise fail("'v2f ccs' is not built yet")
+class OutputFormat(str, Enum):
+    table = "table"
+    json = "json"
+
+
+def ccs_result(objectives: list[str], points: np.ndarray, ref: np.ndarray | None) -> dict:
+    """The CCS of ``points`` as the JSON object `v2f ccs --format json` prints."""
+    keep = ccs_indices(points)
+    members = points[keep]
+    corners = corner_weights(members)
+    ref = default_reference(points) if ref is None else ref
+    return {
+        "objectives": list(objectives),
+        "ccs": [int(i) for i in keep],
+        "corner_weights": corners.weights.tolist(),
+        "values_at_corners": corners.values.tolist(),
+        "hypervolume": hypervolume(members, ref),
+        "reference_point": [float(x) for x in ref],
+    }
+
+
+def ccs_table(result: dict, points: np.ndarray) -> Table:
+    """The CCS members, one row each, with their values per objective."""
+    table = Table(title=f"CCS: {len(result['ccs'])} of {len(points)} points")
+    table.add_column("index", justify="right")
+    for name in result["objectives"]:
+        table.add_column(escape(name), justify="right")
+    for i in result["ccs"]:
+        table.add_row(str(i), *(f"{x:.6g}" for x in points[i]))
+    return table
+
+
+def corners_table(result: dict) -> Table:
+    """The corner weights of V*_CCS with the value reached at each."""
+    table = Table(title="Corner weights")
+    for name in result["objectives"]:
+        table.add_column(escape(f"w({name})"), justify="right")
+    table.add_column("V*(w)", justify="right")
+    for w, c in zip(result["corner_weights"], result["values_at_corners"], strict=True):
+        table.add_row(*(f"{x:.4f}" for x in w), f"{c:.6g}")
+    return table
+
+
+@user_errors
+def ccs(
+    run: Annotated[
+        str | None,
+        typer.Argument(help="A run folder (not built yet: use --points).", show_default=False),
+    ] = None,
+    points: Annotated[
+        Path | None,
+        typer.Option(
+            "--points",
+            help='JSON file: {"objectives": [...], "points": [[...], ...]} or [[...], ...]. '
+            "Values are maximised.",
+            show_default=False,
+        ),
+    ] = None,
+    output_format: Annotated[
+        OutputFormat, typer.Option("--format", help="table (default) or json.")
+    ] = OutputFormat.table,
+    ref: Annotated[
+        str | None,
+        typer.Option(
+            "--ref",
+            help='Hypervolume reference point, e.g. "0,0,-1". Default: the component-wise '
+            "min of the points minus 1% of the range (minus 1 where the range is 0).",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:
+    """The convex coverage set of value vectors: members, corner weights, hypervolume."""
+    if points is None:
+        if run is not None:
+            raise fail("'v2f ccs RUN' is not built yet; use 'v2f ccs --points FILE'")
+        raise fail("give --points FILE (a JSON list of value vectors)")
+    data = load_points(points)
+    ref_point = None if ref is None else parse_ref(ref, data.points.shape[1])
+    result = ccs_result(data.objectives, data.points, ref_point)
+    if output_format is OutputFormat.json:
+        print(json.dumps(result))
+        return
+    console = Console()
+    console.print(ccs_table(result, data.points))
+    console.print(corners_table(result))
+    ref_text = ", ".join(f"{x:.6g}" for x in result["reference_point"])
+    console.print(f"hypervolume {result['hypervolume']:.6g} (reference point {ref_text})")
