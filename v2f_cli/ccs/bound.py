@@ -17,7 +17,8 @@ extreme weight has infinite priority (the bound is +inf there).
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linprog
+from scipy import sparse
+from scipy.optimize import linprog, nnls
 
 #: Smallest |V_US| used as the denominator of the relative improvement.
 TINY = 1e-12
@@ -82,6 +83,67 @@ def relative_improvement(delta: float, bound: float) -> float:
     return float(delta / max(abs(bound), TINY))
 
 
+def _caps(v_max: np.ndarray | None, n: int) -> np.ndarray:
+    """Per-objective caps as an array, +inf where there is none."""
+    if v_max is None:
+        return np.full(n, np.inf)
+    return np.asarray(v_max, dtype=float).reshape(n).copy()
+
+
+def _bounded(weights: np.ndarray, W: np.ndarray, caps: np.ndarray) -> np.ndarray:
+    """Mask of weights at which the bound is finite.
+
+    By LP duality, max w.v s.t. W v <= u, v_j <= cap_j is finite iff w is a non-negative
+    combination of the explored weights and the e_j of capped objectives. Tested with a
+    non-negative least-squares fit (no LP needed).
+    """
+    n = weights.shape[1]
+    gens = np.vstack([W.reshape(-1, n), np.eye(n)[np.isfinite(caps)]])
+    if len(gens) == 0:
+        return np.zeros(len(weights), dtype=bool)
+    out = np.empty(len(weights), dtype=bool)
+    for k, w in enumerate(weights):
+        _, resid = nnls(gens.T, w)
+        out[k] = resid <= 1e-9
+    return out
+
+
+def bounds_at(
+    weights: np.ndarray,
+    explored_weights: np.ndarray,
+    explored_values: np.ndarray,
+    epsilon: float,
+    v_max: np.ndarray | None = None,
+) -> np.ndarray:
+    """V_US at each row of ``weights`` (shape (m, I)), +inf where unbounded.
+
+    The m LPs share their constraints but not their objectives, so they are solved as
+    one block-diagonal LP (one HiGHS call instead of m: the per-call overhead dominates
+    these tiny problems). Unbounded weights are found first (see ``_bounded``) and left
+    out; if HiGHS still disagrees with that, every weight is solved on its own.
+    """
+    cw = np.atleast_2d(np.asarray(weights, dtype=float))
+    m, n = cw.shape
+    W = np.asarray(explored_weights, dtype=float).reshape(-1, n)
+    u = np.asarray(explored_values, dtype=float).reshape(-1)
+    caps = _caps(v_max, n)
+    out = np.full(m, np.inf)
+    finite = _bounded(cw, W, caps) if m else np.zeros(0, dtype=bool)
+    idx = np.flatnonzero(finite)
+    if len(idx) == 0:
+        return out
+    k = len(idx)
+    A_ub = sparse.kron(sparse.eye(k), W, format="csr") if len(W) else None
+    b_ub = np.tile(u + epsilon, k) if len(W) else None
+    ub = np.tile(caps, k)
+    bounds = np.stack([np.full(k * n, -np.inf), ub], axis=1)
+    res = linprog(-cw[idx].reshape(-1), A_ub=A_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if res.status == 0:
+        out[idx] = np.einsum("ij,ij->i", cw[idx], res.x.reshape(k, n))
+        return out
+    return np.array([optimistic_bound(w, W, u, epsilon, v_max) for w in cw])
+
+
 def improvements(
     corner_weights: np.ndarray,
     corner_values: np.ndarray,
@@ -91,9 +153,6 @@ def improvements(
     v_max: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(V_US, Delta = V_US - V*_S) at each corner weight; both +inf where unbounded."""
-    cw = np.atleast_2d(np.asarray(corner_weights, dtype=float))
-    bounds = np.array(
-        [optimistic_bound(w, explored_weights, explored_values, epsilon, v_max) for w in cw]
-    ).reshape(-1)
+    bounds = bounds_at(corner_weights, explored_weights, explored_values, epsilon, v_max)
     deltas = bounds - np.asarray(corner_values, dtype=float).reshape(-1)
     return bounds, deltas

@@ -166,5 +166,6 @@ def corner_weights(values: np.ndarray, region: Region | None = None) -> Corners:
     w /= w.sum(axis=1, keepdims=True)
     w = _dedupe_rows(w, tol)
     # Sort with e_1 first: lexicographically descending weights.
-    w = w[np.lexsort((-w).T[::-1])]
+    key = -np.round(w, 9)  # float noise (5e-17 for a 0) must not decide the order
+    w = w[np.lexsort(key.T[::-1])]
     return Corners(weights=w, values=scalarised_max(pts, w))

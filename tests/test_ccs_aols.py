@@ -1,0 +1,188 @@
+"""AOLS: recovers a finite set's CCS, proposes the right weights, serialises exactly."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from v2f_cli.ccs.aols import AOLS
+from v2f_cli.ccs.bound import optimistic_bound
+from v2f_cli.ccs.corners import scalarised_max
+from v2f_cli.ccs.prune import ccs_indices
+from v2f_cli.ccs.region import dominance_region
+
+
+def run_to_convergence(aols, candidates, max_steps=500):
+    """Drive AOLS with an exact solver: the best candidate policy for each weight."""
+    steps = 0
+    while (w := aols.next_weight()) is not None and steps < max_steps:
+        best = int(np.argmax(candidates @ w))
+        aols.add_solution(w, candidates[best], label={"candidate": best})
+        steps += 1
+    return steps
+
+
+def as_set(X):
+    return {tuple(np.round(x, 9)) for x in X}
+
+
+@pytest.mark.parametrize(("n", "seed"), [(2, 0), (2, 1), (3, 2), (3, 3), (4, 4), (4, 5)])
+def test_recovers_ccs_of_finite_set(n, seed):
+    rng = np.random.default_rng(seed)
+    C = rng.normal(size=(30, n))
+    aols = AOLS(n, epsilon=1e-7)
+    steps = run_to_convergence(aols, C)
+    assert steps < 500
+    assert aols.converged and aols.delta_max < 1e-7 + 1e-9
+    assert as_set(aols.values) == as_set(C[ccs_indices(C)])
+    assert sorted(m.label["candidate"] for m in aols.members) == ccs_indices(C).tolist()
+
+
+def test_recovers_ccs_with_v_max():
+    rng = np.random.default_rng(7)
+    C = np.abs(rng.normal(size=(25, 3)))
+    aols = AOLS(3, epsilon=1e-7, v_max=C.max(axis=0) + 0.1)
+    run_to_convergence(aols, C)
+    assert aols.converged and as_set(aols.values) == as_set(C[ccs_indices(C)])
+
+
+def test_extremes_first_then_marginal():
+    aols = AOLS(3)
+    assert aols.delta_max == math.inf and not aols.converged
+    for i in range(3):
+        w = aols.next_weight()
+        assert np.array_equal(w, np.eye(3)[i])
+        aols.add_solution(w, np.eye(3)[i])
+    assert len(aols.unexplored_extremes) == 0
+    # S = unit vectors: the only other corner is the centre, improvement 1 - 1/3 (+eps)
+    assert np.allclose(aols.next_weight(), [1 / 3, 1 / 3, 1 / 3])
+    assert aols.delta_max == pytest.approx(2 / 3 + aols.epsilon)
+    assert aols.delta_r == pytest.approx((2 / 3 + 1e-3) / (1 + 1e-3))
+
+
+def test_add_solution_reports_entry():
+    aols = AOLS(2)
+    assert aols.add_solution([1, 0], [1.0, 0.0], "a") is True
+    assert aols.add_solution([1, 0], [1.0, 0.0], "dup") is False  # duplicate: older kept
+    assert aols.add_solution([0, 1], [0.5, -1.0], "dominated") is False
+    assert aols.add_solution([0, 1], [0.0, 1.0], "b") is True
+    assert aols.labels == ["a", "b"]
+    assert aols.add_solution([1, 0], [2.0, 0.0], "better") is True  # PPO improved
+    assert aols.labels == ["b", "better"] and aols.ids == [1, 2]  # ids go to members only
+    assert len(aols.explored) == 5 and [e.entered for e in aols.explored] == [
+        True,
+        False,
+        False,
+        True,
+        True,
+    ]
+
+
+def test_bound_uses_current_values_not_stale_ones():
+    aols = AOLS(2, epsilon=0.0)
+    aols.add_solution([1, 0], [1.0, 0.0])
+    aols.add_solution([0, 1], [0.0, 1.0])
+    aols.add_solution([1, 0], [3.0, 0.0])  # e_1 explored twice; S now reaches 3 there
+    W = aols.explored_weights
+    u_now = scalarised_max(aols.values, W)
+    assert u_now.tolist() == [3.0, 1.0, 3.0]
+    for w, b in zip(aols.corner_weights, aols.bounds, strict=True):
+        assert b == pytest.approx(optimistic_bound(w, W, u_now, 0.0))
+    # with the stale u' = 1 at e_1 the bound at the middle corner would be too low
+    mid = aols.corner_weights[1]
+    stale = optimistic_bound(mid, W, [1.0, 1.0, 3.0], 0.0)
+    assert aols.bounds[1] > stale
+
+
+@pytest.mark.parametrize("i", [0, 1, 2])
+def test_region_restriction(i):
+    rng = np.random.default_rng(11 + i)
+    C = rng.normal(size=(20, 3))
+    aols = AOLS(3, epsilon=1e-7, region=dominance_region(i, 3))
+    first = aols.next_weight()
+    assert np.array_equal(first, np.eye(3)[i])
+    proposed = []
+    while (w := aols.next_weight()) is not None and len(proposed) < 200:
+        proposed.append(w)
+        aols.add_solution(w, C[np.argmax(C @ w)])
+    assert aols.converged
+    P = np.array(proposed)
+    assert np.all(P[:, i][:, None] >= P - 1e-9)  # every weight in R_i
+    assert np.all(aols.corner_weights[:, i][:, None] >= aols.corner_weights - 1e-9)
+    # S covers R_i: V*_S equals the true V* on a sample of R_i
+    W = rng.dirichlet(np.ones(3), 500)
+    W = W[np.all(W[:, [i]] >= W, axis=1)]
+    assert np.allclose(scalarised_max(aols.values, W), scalarised_max(C, W))
+
+
+def test_switching_region_keeps_s():
+    aols = AOLS(2, region=dominance_region(0, 2))
+    aols.add_solution([1, 0], [1.0, 0.0])
+    aols.set_region(dominance_region(1, 2))
+    assert np.array_equal(aols.next_weight(), [0.0, 1.0])
+    assert aols.values.tolist() == [[1.0, 0.0]]
+
+
+def test_corner_mode_cycles_and_recovers_ccs():
+    rng = np.random.default_rng(21)
+    C = rng.normal(size=(20, 3))
+    aols = AOLS(3, mode="corner")
+    for _ in range(300):
+        if aols.converged:
+            break
+        w = aols.next_weight()
+        aols.add_solution(w, C[np.argmax(C @ w)])
+    assert aols.converged
+    assert as_set(aols.values) == as_set(C[ccs_indices(C)])
+    # converged or not, corner mode always proposes the least recently explored corner
+    w = aols.next_weight()
+    assert w is not None
+    aols.add_solution(w, C[np.argmax(C @ w)])
+    assert not np.array_equal(aols.next_weight(), w)
+
+
+def test_round_trip_is_exact():
+    rng = np.random.default_rng(5)
+    C = rng.normal(size=(15, 3))
+    aols = AOLS(3, epsilon=1e-4, v_max=[2.0, math.inf, 3.0], region=dominance_region(1, 3))
+    for _ in range(6):
+        w = aols.next_weight()
+        if w is None:
+            break
+        aols.add_solution(w, C[np.argmax(C @ w)], label={"snapshot": "s1", "w": w.tolist()})
+    data = aols.to_dict()
+    back = AOLS.from_dict(json.loads(json.dumps(data, allow_nan=False)))
+    assert back.to_dict() == data
+    assert np.array_equal(back.corner_weights, aols.corner_weights)
+    assert np.array_equal(back.improvements, aols.improvements)
+    a, b = aols.next_weight(), back.next_weight()
+    assert (a is None and b is None) or np.array_equal(a, b)
+    assert back.summary() == aols.summary()
+
+
+def test_summary_is_json_safe_with_infinite_bounds():
+    aols = AOLS(2)
+    aols.add_solution([1, 0], [1.0, 0.0], "a")
+    s = aols.summary()
+    json.dumps(s, allow_nan=False)
+    assert s["delta_max"] is None and s["improvements"][-1] is None
+    assert s["members"] == [{"id": 0, "value": [1.0, 0.0], "label": "a"}]
+
+
+def test_rejects_bad_input():
+    with pytest.raises(ValueError):
+        AOLS(1)
+    with pytest.raises(ValueError):
+        AOLS(2, mode="random")
+    aols = AOLS(2)
+    with pytest.raises(ValueError):
+        aols.add_solution([0.5, 0.6], [1.0, 0.0])  # not on the simplex
+    with pytest.raises(ValueError):
+        aols.add_solution([1.0, 0.0], [1.0, 0.0, 2.0])
+    with pytest.raises(ValueError):
+        aols.add_solution([1.0, 0.0], [np.nan, 0.0])
+    with pytest.raises(ValueError):
+        AOLS.from_dict({"format": "something else"})
