@@ -186,3 +186,12 @@ def test_rejects_bad_input():
         aols.add_solution([1.0, 0.0], [np.nan, 0.0])
     with pytest.raises(ValueError):
         AOLS.from_dict({"format": "something else"})
+
+
+def test_engine_does_not_import_torch():
+    import subprocess
+    import sys
+
+    code = "import sys, v2f_cli.ccs; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "False", out.stderr
