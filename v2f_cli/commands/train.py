@@ -1,10 +1,156 @@
-"""`v2f train`: not built yet."""
+"""`v2f train ENV`: PPO_CCS (V2f-MORL) or single-objective PPO, with a live display."""
 
 from __future__ import annotations
 
-from v2f_cli.errors import fail
+import sys
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.live import Live
+from rich.table import Table
+
+from v2f_cli.commands.options import RUNS_DIR
+from v2f_cli.config import build_config, load_config_file
+from v2f_cli.errors import EXIT_INTERRUPTED, UserError, user_errors
+from v2f_cli.learn.session import (
+    StopFlag,
+    TrainingFailed,
+    reopen_run,
+    run_training,
+    start_run,
+)
+from v2f_cli.learn.trainer import Progress
+from v2f_cli.registry.runs import open_run, resolve_runs_dir
+from v2f_cli.report.console import stdout_console
 
 
-def train() -> None:
-    """Not built yet."""
-    raise fail("'v2f train' is not built yet")
+def _fmt(values: list[float] | None, digits: int = 2) -> str:
+    if values is None:
+        return "-"
+    return "[" + ", ".join(f"{v:.{digits}f}" for v in values) + "]"
+
+
+def progress_table(p: Progress, names: list[str]) -> Table:
+    table = Table(show_header=False, box=None, padding=(0, 1))
+    table.add_row("phase", f"{p.phase}/{p.phases} ({p.objective})")
+    table.add_row("steps", f"{p.step:,} / {p.total_steps:,}  ({p.iteration}/{p.iterations} iters)")
+    table.add_row("steps/s", f"{p.steps_per_second:,.0f}")
+    table.add_row(f"returns {names}", _fmt(p.recent_returns))
+    table.add_row("IORM row", _fmt(p.weight, 3))
+    table.add_row("Delta_r", "-" if p.delta_r is None else f"{p.delta_r:.4f}")
+    return table
+
+
+def progress_line(p: Progress) -> str:
+    dr = "-" if p.delta_r is None else f"{p.delta_r:.4f}"
+    return (
+        f"iter {p.iteration}/{p.iterations} phase {p.phase}/{p.phases} ({p.objective}) "
+        f"step {p.step} sps {p.steps_per_second:.0f} returns {_fmt(p.recent_returns)} "
+        f"w {_fmt(p.weight, 3)} delta_r {dr}"
+    )
+
+
+def summary_table(record) -> Table:
+    table = Table(title=f"Run {record.id}: {record.label} on {record.env} ({record.status})")
+    table.add_column("item")
+    table.add_column("value")
+    table.add_row("steps", f"{record.totals.steps:,}")
+    table.add_row("episodes", f"{record.totals.episodes:,}")
+    if record.objective_scales:
+        table.add_row("objective scales", _fmt(record.objective_scales, 4))
+    s = record.summary
+    if s.get("ccs"):
+        table.add_row("CCS members", str(len(s["ccs"])))
+        for m in s["ccs"]:
+            mark = " (selected)" if m["snapshot"] == s["selected"] else ""
+            table.add_row(
+                f"  {m['snapshot']}{mark}",
+                f"returns {_fmt(m['raw'])}  w {_fmt(m['weight'], 3)}  U {m['utility']:.2f}",
+            )
+        if s.get("delta_r") is not None:
+            table.add_row("final Delta_r", f"{s['delta_r']:.4f}")
+    if s.get("selected"):
+        table.add_row("selected policy", s["selected"])
+    table.add_row("folder", str(record.id))
+    return table
+
+
+@user_errors
+def train(
+    env: str | None = typer.Argument(None, help="Environment preset, e.g. ant (see 'v2f envs')."),
+    algo: str | None = typer.Option(None, "--algo", help="ppo-ccs (default) or ppo."),
+    objective: str | None = typer.Option(
+        None, "--objective", help="For --algo ppo: an objective name, or 'env' (default)."
+    ),
+    weights: str | None = typer.Option(
+        None, "--weights", help="IORM rows by: marginal (default), corner or fixed."
+    ),
+    steps: int | None = typer.Option(None, "--steps", help="Total env steps [default: 1000000]."),
+    envs: int | None = typer.Option(None, "--envs", help="Env copies [default: 8]."),
+    num_steps: int | None = typer.Option(
+        None, "--num-steps", help="Steps per copy per iteration [default: 2048]."
+    ),
+    seed: int | None = typer.Option(None, "--seed", help="Random seed [default: 0]."),
+    prefer: str | None = typer.Option(
+        None,
+        "--prefer",
+        help="Picks the reported policy: env (default), an objective, or weights 'a,b,..'.",
+    ),
+    config: Path | None = typer.Option(None, "--config", help="TOML or JSON file of settings."),
+    resume: str | None = typer.Option(None, "--resume", help="Continue a stopped run (id/path)."),
+    runs_dir: Path | None = RUNS_DIR,
+) -> None:
+    """Train PPO_CCS (one actor, a critic per objective, IORM rows set by AOLS) or PPO."""
+    root = resolve_runs_dir(runs_dir)
+    out = stdout_console()
+    if resume is not None:
+        given = [env, algo, objective, weights, steps, envs, num_steps, seed, prefer, config]
+        if any(x is not None for x in given):
+            raise UserError("--resume takes the run's own settings; give no other options")
+        folder = open_run(resume, root)
+        trainer = reopen_run(folder)
+        resumed = True
+    else:
+        if env is None:
+            raise UserError("name an environment, e.g. 'v2f train ant' (see 'v2f envs')")
+        values = load_config_file(config) if config is not None else {}
+        cli = {
+            "env": env,
+            "algo": algo,
+            "objective": objective,
+            "weights": weights,
+            "steps": steps,
+            "num_envs": envs,
+            "num_steps": num_steps,
+            "seed": seed,
+            "prefer": prefer,
+        }
+        values |= {k: v for k, v in cli.items() if v is not None}
+        cfg = build_config(values)
+        folder, trainer = start_run(cfg, root)
+        resumed = False
+    record = folder.load()
+    out.print(f"run [bold]{record.id}[/] ({record.label} on {record.env})")
+    out.print(f"folder {folder.path}")
+    names = trainer.preset.vocabulary.shorts
+    err = Console(file=sys.stderr)
+    stop = StopFlag(lambda: err.print("stopping after this iteration (Ctrl-C again: now)"))
+    try:
+        if out.is_terminal:
+            with Live(console=out, refresh_per_second=4, transient=True) as live:
+                result = run_training(
+                    folder, trainer, lambda p: live.update(progress_table(p, names)), stop, resumed
+                )
+        else:
+            result = run_training(
+                folder, trainer, lambda p: print(progress_line(p), flush=True), stop, resumed
+            )
+    except TrainingFailed as failure:
+        print(f"error: {failure}", file=sys.stderr)
+        raise typer.Exit(1) from None
+    record = folder.load()
+    out.print(summary_table(record))
+    if result.status == "interrupted":
+        out.print(f"interrupted; continue with: v2f train --resume {folder.path}")
+        raise typer.Exit(EXIT_INTERRUPTED)

@@ -1,0 +1,125 @@
+"""Every setting of `v2f train`, as pydantic models: the field descriptions are the docs.
+
+A config file (TOML or JSON) is validated against :class:`TrainConfig`; an
+unknown key is refused by name. The resolved config is stored whole in run.json.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Literal
+
+import tomllib
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from v2f_cli.errors import UserError
+from v2f_cli.learn.ppo import PPOConfig
+
+Algo = Literal["ppo-ccs", "ppo"]
+WeightMode = Literal["marginal", "corner", "fixed"]
+
+
+class TrainConfig(BaseModel):
+    """One training run. Defaults are the paper's Ant setup where the paper gives one."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    env: str = Field("ant", description="Environment preset (see 'v2f envs').")
+    algo: Algo = Field("ppo-ccs", description="ppo-ccs (V2f-MORL) or ppo (single objective).")
+    objective: str | None = Field(
+        None,
+        description="For --algo ppo: the objective to train on, or 'env' for the env's reward.",
+    )
+    weights: WeightMode = Field(
+        "marginal",
+        description=(
+            "How IORM rows are chosen: marginal (AOLS, the paper's method), corner (CCS corner "
+            "weights in turn, no optimistic bound) or fixed (W stays the identity)."
+        ),
+    )
+    steps: int = Field(1_000_000, gt=0, description="Total environment steps.")
+    num_envs: int = Field(8, gt=0, description="Environment copies stepped together.")
+    num_steps: int = Field(2048, gt=0, description="Steps per copy per PPO iteration.")
+    seed: int = Field(0, description="Seeds torch, numpy and the environments.")
+    prefer: str = Field(
+        "env",
+        description=(
+            "Preference that picks the reported policy among the CCS members: 'env' (the env's "
+            "own scalar reward), an objective name, or comma-separated weights on raw values."
+        ),
+    )
+    hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
+    critic: Literal["heads", "separate"] = Field(
+        "heads", description="One critic trunk with I heads, or I separate critic networks."
+    )
+    ppo: PPOConfig = Field(default_factory=PPOConfig)
+    phase_order: list[str] | None = Field(
+        None, description="Order of the objective phases (names); default: the preset's order."
+    )
+    phase_shares: list[float] | None = Field(
+        None, description="Share of the budget per phase; default: equal shares."
+    )
+    segments_per_phase: int = Field(
+        5,
+        gt=0,
+        description="Weights each phase explores (a segment is a run of PPO iterations).",
+    )
+    aols_epsilon: float = Field(
+        1e-3, ge=0, description="AOLS improvement threshold, in normalised objective units."
+    )
+    objective_scales: list[float] | None = Field(
+        None,
+        description=(
+            "Per-objective scale the weights act on (raw reward / scale). Default: estimated "
+            "from the first rollout (std of the discounted return per objective), then frozen."
+        ),
+    )
+    obs_norm: bool = Field(True, description="Normalise observations with running statistics.")
+    checkpoint_every: int = Field(5, gt=0, description="Write checkpoints/last.pt every N iters.")
+    torch_threads: int = Field(1, gt=0, description="torch intra-op threads.")
+
+    @model_validator(mode="after")
+    def _check_algo(self) -> TrainConfig:
+        if self.algo == "ppo" and self.objective is None:
+            self.objective = "env"
+        if self.algo == "ppo-ccs" and self.objective is not None:
+            raise ValueError("--objective is for --algo ppo; ppo-ccs trains every objective")
+        return self
+
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.num_steps
+
+    @property
+    def iterations(self) -> int:
+        return max(1, -(-self.steps // self.batch_size))
+
+
+def load_config_file(path: Path) -> dict:
+    """Read a TOML or JSON config file into a dict (validated later, with the CLI options)."""
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise UserError(f"cannot read config file {path}: {err.strerror}") from None
+    try:
+        data = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
+        raise UserError(f"config file {path} does not parse: {err}") from None
+    if not isinstance(data, dict):
+        raise UserError(f"config file {path} must hold a table/object of settings")
+    return data
+
+
+def build_config(values: dict) -> TrainConfig:
+    """Validate settings; the first problem becomes one line naming the field."""
+    try:
+        return TrainConfig.model_validate(values)
+    except ValidationError as err:
+        e = err.errors()[0]
+        where = ".".join(str(p) for p in e["loc"]) or "config"
+        if e["type"] == "extra_forbidden":
+            raise UserError(
+                f"unknown setting '{where}' in the config; see 'v2f train --help'"
+            ) from None
+        raise UserError(f"bad setting '{where}': {e['msg']}") from None

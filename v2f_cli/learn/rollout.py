@@ -1,0 +1,117 @@
+"""Collect one on-policy rollout of T steps from N copies into preallocated tensors.
+
+Rewards are stored already divided by the frozen objective scales, so the
+critics learn normalised objectives and a weight w means the same thing to
+PPO and to AOLS. Where a copy was truncated, the critics' value of its true
+final observation is stored for bootstrapping; the reset observation that
+follows never leaks into the targets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from v2f_cli.envs.vector import Episode, VectorRewardEnv
+from v2f_cli.learn.networks import ActorCritic
+from v2f_cli.learn.normalize import ObsNormalizer
+
+
+@dataclass
+class Rollout:
+    obs: torch.Tensor  # (T, N, D) normalised, as the policy saw them
+    actions: torch.Tensor  # (T, N, A) the sampled (unclipped) actions
+    logprobs: torch.Tensor  # (T, N)
+    values: torch.Tensor  # (T, N, I)
+    next_values: torch.Tensor  # (T, N, I)
+    rewards: torch.Tensor  # (T, N, I) normalised rewards
+    terminated: torch.Tensor  # (T, N) bool
+    done: torch.Tensor  # (T, N) bool
+    episodes: list[Episode] = field(default_factory=list)
+
+
+class RolloutCollector:
+    """Owns the rollout buffers and the current observation between iterations."""
+
+    def __init__(
+        self,
+        env: VectorRewardEnv,
+        obs_norm: ObsNormalizer | None,
+        num_steps: int,
+    ):
+        self.env = env
+        self.obs_norm = obs_norm
+        self.num_steps = num_steps
+        n, i = env.num_envs, env.n_objectives
+        obs_dim = env._obs.shape[1]
+        act_shape = env.single_action_space.shape
+        t = num_steps
+        self.buf = Rollout(
+            obs=torch.zeros((t, n, obs_dim)),
+            actions=torch.zeros((t, n, *act_shape)),
+            logprobs=torch.zeros((t, n)),
+            values=torch.zeros((t, n, i)),
+            next_values=torch.zeros((t, n, i)),
+            rewards=torch.zeros((t, n, i)),
+            terminated=torch.zeros((t, n), dtype=torch.bool),
+            done=torch.zeros((t, n), dtype=torch.bool),
+        )
+        self.low = env.single_action_space.low
+        self.high = env.single_action_space.high
+        self.obs: np.ndarray | None = None
+        # The observation left over from the last rollout is already in the running
+        # statistics; counting it again at the next start would weight it twice.
+        self.obs_counted = False
+
+    def start(self, seed: int) -> None:
+        self.obs = self.env.reset(seed=seed)
+        self.obs_counted = False
+
+    def resume(self) -> None:
+        """Continue from the env's restored state (after ``env.set_state``)."""
+        self.obs = self.env._obs.copy()
+        self.obs_counted = True
+
+    def _normalize(self, obs: np.ndarray, update: bool) -> np.ndarray:
+        if self.obs_norm is None:
+            return obs.astype(np.float32, copy=False)
+        return self.obs_norm.normalize(obs, update=update)
+
+    @torch.no_grad()
+    def collect(self, model: ActorCritic, scales: np.ndarray | None) -> Rollout:
+        """Run the current policy for T steps. ``scales=None`` stores raw rewards."""
+        b = self.buf
+        episodes: list[Episode] = []
+        truncated_values: list[tuple[int, np.ndarray, torch.Tensor]] = []
+        inv_scale = None if scales is None else 1.0 / np.asarray(scales)
+        obs = self._normalize(self.obs, update=not self.obs_counted)
+        self.obs_counted = True
+        for t in range(self.num_steps):
+            obs_t = torch.from_numpy(obs)
+            action, logprob, value = model.step(obs_t)
+            b.obs[t] = obs_t
+            b.actions[t] = action
+            b.logprobs[t] = logprob
+            b.values[t] = value
+            # The env sees actions clipped to its box; PPO keeps the sampled ones.
+            res = self.env.step(np.clip(action.numpy(), self.low, self.high))
+            rewards = res.rewards if inv_scale is None else res.rewards * inv_scale
+            b.rewards[t] = torch.from_numpy(rewards)
+            b.terminated[t] = torch.from_numpy(res.terminated)
+            done = res.terminated | res.truncated
+            b.done[t] = torch.from_numpy(done)
+            cut = np.flatnonzero(res.truncated & ~res.terminated)
+            if len(cut):
+                final = torch.from_numpy(self._normalize(res.final_obs[cut], update=False))
+                truncated_values.append((t, cut, model.value(final)))
+            episodes.extend(res.episodes)
+            obs = self._normalize(res.obs, update=True)
+        self.obs = res.obs
+        b.next_values[:-1] = b.values[1:]
+        b.next_values[-1] = model.value(torch.from_numpy(obs))
+        for t, cut, values in truncated_values:
+            b.next_values[t, torch.from_numpy(cut)] = values
+        b.episodes = episodes
+        return b

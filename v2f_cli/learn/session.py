@@ -1,0 +1,213 @@
+"""One `v2f train` session: make or reopen the run, drive the trainer, keep the status true.
+
+The run's status in run.json always says what happened: ``finished``,
+``failed`` (with the message; the last good checkpoint stays), or
+``interrupted`` (Ctrl-C / SIGTERM: a checkpoint is saved first).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable
+from contextlib import contextmanager
+from pathlib import Path
+
+from v2f_cli.config import TrainConfig
+from v2f_cli.envs.presets import get_preset
+from v2f_cli.errors import UserError
+from v2f_cli.learn.ppo import NonFiniteError
+from v2f_cli.learn.records import TOPIC_EVAL
+from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
+from v2f_cli.registry.mcap_log import RunLogWriter, read_log
+from v2f_cli.registry.runs import RunFolder, create_run, shown_status
+
+
+def method_label(cfg: TrainConfig, preset) -> str:
+    """How comparison tables name the method, as in the paper's Table I."""
+    if cfg.algo == "ppo":
+        if cfg.objective == "env":
+            return "PPO (env reward)"
+        return f"PPO ({preset.objectives[preset.objective_index(cfg.objective)].short})"
+    return {"marginal": "PPO_CCS", "corner": "PPO_CCS (corner)", "fixed": "PPO_CCS (fixed W)"}[
+        cfg.weights
+    ]
+
+
+class StopFlag:
+    """Ctrl-C or SIGTERM asks the loop to stop after the current iteration; a second
+    Ctrl-C stops at once (the last periodic checkpoint remains)."""
+
+    def __init__(self, on_first: Callable[[], None] | None = None):
+        self.requested = False
+        self.on_first = on_first
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        if self.on_first is not None:
+            self.on_first()
+
+
+@contextmanager
+def stop_signals(flag: StopFlag):
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for s in previous:
+            signal.signal(s, flag.handle)
+        yield flag
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def validate_for_preset(cfg: TrainConfig) -> None:
+    """Checks that need the env (names of objectives), before any folder is made."""
+    preset = get_preset(cfg.env)
+    if cfg.algo == "ppo" and cfg.objective != "env":
+        preset.objective_index(cfg.objective)
+    for name in cfg.phase_order or []:
+        preset.objective_index(name)
+    if cfg.objective_scales is not None and len(cfg.objective_scales) != preset.n_objectives:
+        raise UserError(f"objective_scales needs {preset.n_objectives} numbers for {cfg.env}")
+    if cfg.objective_scales is not None and min(cfg.objective_scales) <= 0:
+        raise UserError("objective_scales must all be positive")
+    if cfg.algo == "ppo-ccs" and preset.n_objectives < 2:
+        raise UserError(f"{cfg.env} has one objective; use --algo ppo")
+    from v2f_cli.learn.trainer import preference_weights
+
+    preference_weights(preset, cfg.prefer)
+
+
+def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
+    validate_for_preset(cfg)
+    preset = get_preset(cfg.env)
+    folder, _ = create_run(
+        runs_dir,
+        {
+            "env": cfg.env,
+            "algo": cfg.algo,
+            "label": method_label(cfg, preset),
+            "seed": cfg.seed,
+            "config": cfg.model_dump(mode="json"),
+            "objectives": preset.objective_names,
+        },
+    )
+    return folder, Trainer(cfg, preset, folder)
+
+
+def reopen_run(folder: RunFolder) -> Trainer:
+    record = folder.load()
+    status = shown_status(record)
+    if record.status == "finished":
+        raise UserError(f"run {record.id} already finished; nothing to resume")
+    if status == "running":
+        raise UserError(f"run {record.id} is still running (pid {record.pid})")
+    if not folder.last_checkpoint.is_file():
+        raise UserError(f"run {record.id} has no checkpoint to resume from")
+    try:
+        cfg = TrainConfig.model_validate(record.config)
+    except Exception as err:
+        raise UserError(f"run {record.id} has a config this v2f cannot read: {err}") from None
+    trainer = Trainer(cfg, get_preset(cfg.env), folder)
+    trainer.restore()
+    return trainer
+
+
+def _keep_log_until(folder: RunFolder, step: int) -> RunLogWriter:
+    """Reopen the log for a resumed run: keep every record up to the checkpoint's step
+    (later ones are redone), then continue writing in the same file."""
+    old = folder.log_path
+    kept = list(read_log(old)) if old.exists() else []
+    tmp = old.with_suffix(".mcap.resume")
+    writer = RunLogWriter(tmp)
+    replay = _Replay(writer)
+    for m in kept:
+        if m.step <= step or m.topic == TOPIC_EVAL:
+            replay.write(m)
+    writer.flush()
+    old.unlink(missing_ok=True)
+    tmp.rename(old)
+    writer.path = old
+    return writer
+
+
+class _Replay:
+    """Writes logged dicts back through their pydantic models (schemas stay the same)."""
+
+    def __init__(self, writer: RunLogWriter):
+        from v2f_cli.learn import records as rec
+
+        self.writer = writer
+        self.models = {
+            rec.TOPIC_UPDATE: rec.UpdateRecord,
+            rec.TOPIC_EPISODE: rec.EpisodeRecord,
+            rec.TOPIC_IORM: rec.IormRecord,
+            rec.TOPIC_CCS: rec.CcsRecord,
+            rec.TOPIC_EVAL: rec.EvalRecord,
+        }
+
+    def write(self, m) -> None:
+        model = self.models.get(m.topic)
+        if model is not None:
+            self.writer.write(m.topic, model.model_validate(m.data), log_time=m.log_time)
+
+
+def run_training(
+    folder: RunFolder,
+    trainer: Trainer,
+    on_progress: Callable[[Progress], None] | None,
+    stop: StopFlag,
+    resumed: bool = False,
+) -> TrainResult:
+    """Train to the end or to a stop; the run record tells the outcome either way."""
+    folder.update(status="running", error=None, pid=_pid())
+    log = _keep_log_until(folder, trainer.step) if resumed else RunLogWriter(folder.log_path)
+    try:
+        with stop_signals(stop):
+            result = trainer.run(log, on_progress, stop)
+    except NonFiniteError as err:
+        message = f"training diverged: {err} is not finite (last good checkpoint kept)"
+        _close_and_record(folder, log, trainer, "failed", message)
+        raise TrainingFailed(message) from None
+    except KeyboardInterrupt:
+        _close_and_record(folder, log, trainer, "interrupted", None)
+        return TrainResult("interrupted", None)
+    except BaseException as err:
+        _close_and_record(folder, log, trainer, "failed", f"{type(err).__name__}: {err}")
+        raise
+    _close_and_record(folder, log, trainer, result.status, None, result.summary)
+    return result
+
+
+class TrainingFailed(Exception):
+    pass
+
+
+def _pid() -> int:
+    import os
+
+    return os.getpid()
+
+
+def _close_and_record(folder, log, trainer: Trainer, status, error, summary=None) -> None:
+    log.close()
+    record = folder.load()
+    record.status = status
+    record.error = error
+    record.totals.steps = trainer.step
+    record.totals.iterations = trainer.iteration
+    record.totals.episodes = trainer.episodes
+    if trainer.scales is not None:
+        record.objective_scales = [float(x) for x in trainer.scales]
+    if summary:
+        record.summary = summary
+    folder.save(record)
+
+
+def eprint(text: str) -> None:
+    print(text, file=sys.stderr)

@@ -1,0 +1,435 @@
+"""The V2f-MORL training loop (paper Algorithm 3), and single-objective PPO.
+
+Read :meth:`Trainer.run` top to bottom: for each phase (objective i), for each
+segment, AOLS sets W[i]; each iteration collects a rollout, computes the
+per-objective GAE once, runs PPO-Clip on the advantages scalarized by W[i], and
+logs; at the segment's end AOLS receives the measured value vector.
+
+Everything the loop needs to continue exactly is in :meth:`Trainer.checkpoint`,
+so a resumed seeded run continues as the uninterrupted one would have.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from v2f_cli.config import TrainConfig
+from v2f_cli.envs.presets import EnvPreset
+from v2f_cli.envs.vector import Episode, VectorRewardEnv
+from v2f_cli.learn import records as rec
+from v2f_cli.learn.gae import per_objective_gae
+from v2f_cli.learn.networks import ActorCritic
+from v2f_cli.learn.normalize import ObsNormalizer, RewardScaler
+from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
+from v2f_cli.learn.rollout import Rollout, RolloutCollector
+from v2f_cli.learn.schedule import Segment, plan_segments
+from v2f_cli.learn.snapshots import save_snapshot
+from v2f_cli.learn.weights import WeightPicker
+from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
+from v2f_cli.registry.mcap_log import RunLogWriter
+from v2f_cli.registry.runs import RunFolder
+
+#: Scales below this share of the largest one are raised to it (an objective that
+#: never moved in the first rollout would otherwise divide by zero).
+SCALE_FLOOR = 1e-3
+
+
+def estimate_scales(raw_rewards: torch.Tensor, done: torch.Tensor, gamma: float) -> np.ndarray:
+    """Per-objective std of the discounted return over one rollout of raw rewards."""
+    t, n, i = raw_rewards.shape
+    scaler = RewardScaler(i, gamma)
+    for k in range(t):
+        scaler.scale(raw_rewards[k].numpy(), done[k].numpy(), update=True)
+    std = np.asarray(scaler.std, dtype=float)
+    return np.maximum(std, max(SCALE_FLOOR * std.max(), 1e-8))
+
+
+def preference_weights(preset: EnvPreset, prefer: str) -> np.ndarray:
+    """Weights on raw objective values: 'env' (the scalar reward = the plain sum),
+    an objective name, or comma-separated numbers."""
+    n = preset.n_objectives
+    if prefer == "env":
+        return np.ones(n)
+    if "," in prefer or _is_number(prefer):
+        from v2f_cli.errors import UserError
+
+        try:
+            p = np.array([float(x) for x in prefer.split(",")])
+        except ValueError:
+            raise UserError(f"--prefer '{prefer}' is not a list of numbers") from None
+        if p.shape != (n,) or not np.all(np.isfinite(p)):
+            raise UserError(f"--prefer needs {n} finite numbers for {preset.name}, got '{prefer}'")
+        return p
+    p = np.zeros(n)
+    p[preset.objective_index(prefer)] = 1.0
+    return p
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+@dataclass
+class Progress:
+    """What the display shows after each iteration."""
+
+    iteration: int
+    iterations: int
+    phase: int
+    phases: int
+    objective: str
+    step: int
+    total_steps: int
+    steps_per_second: float
+    recent_returns: list[float] | None
+    weight: list[float]
+    delta_r: float | None
+
+
+@dataclass
+class TrainResult:
+    status: str  # finished | interrupted
+    selected: str | None
+    summary: dict = field(default_factory=dict)
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, preset: EnvPreset, folder: RunFolder):
+        self.cfg, self.preset, self.folder = cfg, preset, folder
+        torch.set_num_threads(cfg.torch_threads)
+        torch.manual_seed(cfg.seed)
+        self.gen = torch.Generator().manual_seed(cfg.seed)
+        self.env = VectorRewardEnv(preset, cfg.num_envs)
+        obs_dim = self.env._obs.shape[1]
+        act_dim = int(np.prod(self.env.single_action_space.shape))
+        self.n = preset.n_objectives
+        self.model = ActorCritic(obs_dim, act_dim, self.n, tuple(cfg.hidden), cfg.critic)
+        self.optimizer = make_optimizer(self.model, cfg.ppo)
+        self.obs_norm = ObsNormalizer(obs_dim) if cfg.obs_norm else None
+        self.collector = RolloutCollector(self.env, self.obs_norm, cfg.num_steps)
+        self.scales = None if cfg.objective_scales is None else np.asarray(cfg.objective_scales)
+        self.segments = self._plan()
+        self.picker = WeightPicker(self.n, cfg.weights, cfg.aols_epsilon)
+        self.preference = preference_weights(preset, cfg.prefer)
+        # counters (all restored on resume)
+        self.iteration = 0  # iterations completed
+        self.segment_index = 0  # the segment in progress
+        self.segment_iteration = 0  # iterations done in that segment
+        self.step = 0
+        self.episodes = 0
+        self.weight = np.zeros(self.n)
+        self.segment_episodes: list[list[float]] = []  # raw returns, this segment
+        self.last_episodes: list[list[float]] = []  # raw returns, last iteration
+        self.snapshots: list[str] = []
+
+    # ---- the plan -------------------------------------------------------------------
+
+    def _plan(self) -> list[Segment]:
+        cfg = self.cfg
+        if cfg.algo == "ppo":
+            return [Segment(0, 0, 0, cfg.iterations)]
+        names = cfg.phase_order or self.preset.objective_names
+        order = [self.preset.objective_index(name) for name in names]
+        shares = cfg.phase_shares or [1.0] * len(order)
+        if len(shares) != len(order):
+            from v2f_cli.errors import UserError
+
+            raise UserError(f"phase_shares has {len(shares)} entries for {len(order)} phases")
+        return plan_segments(cfg.iterations, order, shares, cfg.segments_per_phase)
+
+    def _fixed_weight(self) -> np.ndarray:
+        """Single-objective PPO: e_k, or the env's reward (the sum of raw components)."""
+        if self.cfg.objective == "env":
+            w = np.asarray(self.scales, dtype=float)  # sum_i r_i = sum_i s_i (r_i / s_i)
+            return w / w.sum()
+        w = np.zeros(self.n)
+        w[self.preset.objective_index(self.cfg.objective)] = 1.0
+        return w
+
+    # ---- Algorithm 3 ----------------------------------------------------------------
+
+    def run(
+        self,
+        log: RunLogWriter,
+        on_progress: Callable[[Progress], None] | None = None,
+        should_stop: Callable[[], bool] = lambda: False,
+    ) -> TrainResult:
+        if self.iteration == 0:
+            self.collector.start(self.cfg.seed)
+        for seg in self.segments[self.segment_index :]:
+            if self.segment_iteration == 0:
+                self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
+            while self.segment_iteration < seg.iterations:
+                t0 = time.perf_counter()
+                rollout = self.collect_rollout()  # trajectories with pi_k
+                adv, ret = per_objective_gae(  # per-objective GAE, once per rollout
+                    rollout.rewards,
+                    rollout.values,
+                    rollout.next_values,
+                    rollout.terminated,
+                    rollout.done,
+                    self.cfg.ppo.gamma,
+                    self.cfg.ppo.gae_lambda,
+                )
+                stats = self.update(rollout, adv, ret)  # PPO-Clip on W[i].A, critics on MSE
+                self.segment_iteration += 1
+                self.iteration += 1
+                elapsed = time.perf_counter() - t0
+                self.log_iteration(log, seg, rollout.episodes, stats, elapsed)
+                segment_done = self.segment_iteration == seg.iterations
+                if segment_done:
+                    self.end_segment(log, seg)  # AOLS receives the measured values
+                    self.segment_index += 1
+                    self.segment_iteration = 0
+                last = self.iteration == self.cfg.iterations
+                if last or self.iteration % self.cfg.checkpoint_every == 0:
+                    self.save_checkpoint()
+                log.flush()
+                if on_progress is not None:
+                    on_progress(self.progress(seg, elapsed))
+                if should_stop() and not last:
+                    self.save_checkpoint()
+                    return TrainResult("interrupted", None)
+                if segment_done:
+                    break
+        return self.finish()
+
+    def start_segment(self, seg: Segment) -> np.ndarray:
+        if self.cfg.algo == "ppo":
+            if self.scales is None:
+                return np.zeros(self.n)  # set after the first rollout estimates scales
+            return self._fixed_weight()
+        return self.picker.start_segment(seg.objective)
+
+    def collect_rollout(self) -> Rollout:
+        first = self.scales is None
+        rollout = self.collector.collect(self.model, self.scales)
+        if first:  # estimate the objective scales once, then keep them frozen
+            self.scales = estimate_scales(rollout.rewards, rollout.done, self.cfg.ppo.gamma)
+            rollout.rewards /= torch.from_numpy(self.scales).float()
+            if self.cfg.algo == "ppo":
+                self.weight = self._fixed_weight()
+        return rollout
+
+    def update(self, rollout: Rollout, adv: torch.Tensor, ret: torch.Tensor) -> dict:
+        batch = RolloutBatch(
+            obs=rollout.obs.flatten(0, 1),
+            actions=rollout.actions.flatten(0, 1),
+            logprobs=rollout.logprobs.flatten(),
+            advantages=adv.flatten(0, 1),
+            returns=ret.flatten(0, 1),
+            values=rollout.values.flatten(0, 1),
+        )
+        weight = torch.as_tensor(self.weight, dtype=torch.float32)
+        return ppo_update(self.model, self.optimizer, batch, weight, self.cfg.ppo, self.gen)
+
+    def log_iteration(
+        self, log: RunLogWriter, seg: Segment, episodes: list[Episode], stats: dict, elapsed: float
+    ) -> None:
+        self.step += self.cfg.batch_size
+        for ep in episodes:
+            log.write(
+                rec.TOPIC_EPISODE,
+                rec.EpisodeRecord(
+                    step=self.step,
+                    env_index=ep.env_index,
+                    returns=ep.returns.tolist(),
+                    scalar_return=ep.scalar_return,
+                    length=ep.length,
+                    terminated=ep.terminated,
+                ),
+            )
+        self.episodes += len(episodes)
+        self.last_episodes = [ep.returns.tolist() for ep in episodes]
+        self.segment_episodes.extend(self.last_episodes)
+        log.write(
+            rec.TOPIC_UPDATE,
+            rec.UpdateRecord(
+                step=self.step,
+                iteration=self.iteration,
+                phase=seg.phase,
+                segment=seg.index,
+                weight=self.weight.tolist(),
+                policy_loss=stats["policy_loss"],
+                value_loss=stats["value_loss"],
+                value_loss_per_objective=stats["value_loss_per_objective"],
+                entropy=stats["entropy"],
+                approx_kl=stats["approx_kl"],
+                clip_fraction=stats["clip_fraction"],
+                explained_variance=stats["explained_variance"],
+                grad_norm=stats["grad_norm"],
+                steps_per_second=self.cfg.batch_size / elapsed,
+                wall_seconds=elapsed,
+            ),
+        )
+        if self.cfg.algo == "ppo-ccs":
+            log.write(
+                rec.TOPIC_IORM,
+                rec.IormRecord(
+                    step=self.step, phase=seg.phase, row=seg.objective, W=self.picker.W.tolist()
+                ),
+            )
+
+    def measured_value(self) -> np.ndarray | None:
+        """Mean raw returns of the episodes that ended in the segment's last iteration
+        (the policy as it is now); else of the whole segment; else None."""
+        episodes = self.last_episodes or self.segment_episodes
+        if not episodes:
+            return None
+        return np.mean(np.asarray(episodes), axis=0)
+
+    def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
+        raw = self.measured_value()
+        self.segment_episodes = []
+        if self.cfg.algo == "ppo" or raw is None:
+            return
+        value = raw / self.scales
+        snapshot = f"seg{seg.index:03d}"
+        label = {"snapshot": snapshot, "raw": raw.tolist(), "weight": self.weight.tolist()}
+        entered = self.picker.end_segment(self.weight, value, label)
+        if entered:
+            self.save_policy(snapshot, raw, value)
+        s = self.picker.aols.summary()
+        log.write(
+            rec.TOPIC_CCS,
+            rec.CcsRecord(
+                step=self.step,
+                phase=seg.phase,
+                segment=seg.index,
+                episodes=self.episodes,
+                weight=self.weight.tolist(),
+                measured=value.tolist(),
+                measured_raw=raw.tolist(),
+                entered=entered,
+                snapshot=snapshot if entered else None,
+                members=s["members"],
+                corner_weights=s["corner_weights"],
+                improvements=s["improvements"],
+                marginal_weight=s["marginal_weight"],
+                delta_max=s["delta_max"],
+                delta_r=s["delta_r"],
+                converged=s["converged"],
+            ),
+        )
+
+    def save_policy(self, name: str, raw: np.ndarray | None, value: np.ndarray | None) -> None:
+        meta = {
+            "name": name,
+            "env": self.preset.name,
+            "step": self.step,
+            "weight": self.weight.tolist(),
+            "objective_scales": self.scales.tolist(),
+            "measured_raw": None if raw is None else raw.tolist(),
+            "measured": None if value is None else value.tolist(),
+            "hidden": list(self.cfg.hidden),
+        }
+        save_snapshot(self.folder.policies / f"{name}.pt", self.model, self.obs_norm, meta)
+        if name not in self.snapshots:
+            self.snapshots.append(name)
+
+    def progress(self, seg: Segment, elapsed: float) -> Progress:
+        recent = np.mean(self.last_episodes, axis=0).tolist() if self.last_episodes else None
+        dr = None
+        if self.cfg.algo == "ppo-ccs" and self.picker.aols.members:
+            dr = self.picker.aols.summary()["delta_r"]
+        return Progress(
+            iteration=self.iteration,
+            iterations=self.cfg.iterations,
+            phase=seg.phase + 1,
+            phases=self.segments[-1].phase + 1,
+            objective=self.preset.objective_names[seg.objective]
+            if self.cfg.algo == "ppo-ccs"
+            else str(self.cfg.objective),
+            step=self.step,
+            total_steps=self.cfg.iterations * self.cfg.batch_size,
+            steps_per_second=self.cfg.batch_size / elapsed,
+            recent_returns=recent,
+            weight=self.weight.tolist(),
+            delta_r=dr,
+        )
+
+    # ---- the end: final policy and the selected one ----------------------------------
+
+    def finish(self) -> TrainResult:
+        self.save_policy("final", self.measured_value(), None)
+        members = []
+        if self.cfg.algo == "ppo-ccs":
+            for m in self.picker.aols.members:
+                raw = np.asarray(m.label["raw"])
+                members.append(
+                    {
+                        "snapshot": m.label["snapshot"],
+                        "raw": raw.tolist(),
+                        "weight": m.label["weight"],
+                        "utility": float(self.preference @ raw),
+                    }
+                )
+        selected = max(members, key=lambda m: m["utility"])["snapshot"] if members else "final"
+        summary = {
+            "selected": selected,
+            "preference": self.preference.tolist(),
+            "ccs": members,
+            "snapshots": list(self.snapshots),
+            "W": self.picker.W.tolist() if self.cfg.algo == "ppo-ccs" else None,
+        }
+        if self.cfg.algo == "ppo-ccs":
+            s = self.picker.aols.summary()
+            summary |= {"delta_max": s["delta_max"], "delta_r": s["delta_r"]}
+        return TrainResult("finished", selected, summary)
+
+    # ---- checkpoints ----------------------------------------------------------------
+
+    def save_checkpoint(self) -> None:
+        tensors = {
+            "model": self.model.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "torch_rng": torch.get_rng_state(),
+            "minibatch_rng": self.gen.get_state(),
+        }
+        meta = {
+            "iteration": self.iteration,
+            "segment_index": self.segment_index,
+            "segment_iteration": self.segment_iteration,
+            "step": self.step,
+            "episodes": self.episodes,
+            "weight": self.weight.tolist(),
+            "scales": None if self.scales is None else self.scales.tolist(),
+            "obs_norm": None if self.obs_norm is None else self.obs_norm.state_dict(),
+            "env": self.env.get_state(),
+            "picker": self.picker.state(),
+            "segment_episodes": self.segment_episodes,
+            "last_episodes": self.last_episodes,
+            "snapshots": self.snapshots,
+        }
+        save_checkpoint(self.folder.last_checkpoint, tensors, meta)
+
+    def restore(self) -> None:
+        tensors, meta = load_checkpoint(self.folder.last_checkpoint)
+        self.model.load_state_dict(tensors["model"])
+        self.optimizer.load_state_dict(tensors["optimizer"])
+        torch.set_rng_state(tensors["torch_rng"])
+        self.gen.set_state(tensors["minibatch_rng"])
+        self.iteration = meta["iteration"]
+        self.segment_index = meta["segment_index"]
+        self.segment_iteration = meta["segment_iteration"]
+        self.step = meta["step"]
+        self.episodes = meta["episodes"]
+        self.weight = np.asarray(meta["weight"], dtype=float)
+        self.scales = None if meta["scales"] is None else np.asarray(meta["scales"])
+        if self.obs_norm is not None:
+            self.obs_norm.load_state_dict(meta["obs_norm"])
+        self.env.set_state(meta["env"])
+        self.collector.resume()
+        self.picker.load(meta["picker"])
+        self.segment_episodes = meta["segment_episodes"]
+        self.last_episodes = meta["last_episodes"]
+        self.snapshots = meta["snapshots"]
