@@ -15,6 +15,7 @@ stream reader, which returns every complete record of a truncated file.
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -58,7 +59,8 @@ class RunLogWriter:
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile=profile, library="v2f")
-        self._channels: dict[str, tuple[int, type[BaseModel]]] = {}
+        # topic -> (channel id, the model, or the schema name of a copied channel)
+        self._channels: dict[str, tuple[int, type[BaseModel] | str]] = {}
         self._flush_seconds = flush_seconds
         self._last_flush = time.monotonic()
         self._sequence = 0
@@ -84,6 +86,10 @@ class RunLogWriter:
         known = self._channels.get(topic)
         if known is not None:
             channel_id, known_model = known
+            if isinstance(known_model, str):  # copied from another log: match by name
+                if known_model == model.__name__:
+                    return channel_id
+                raise TypeError(f"topic {topic} carries {known_model}, not {model.__name__}")
             if known_model is not model:
                 raise TypeError(
                     f"topic {topic} carries {known_model.__name__}, not {model.__name__}"
@@ -99,6 +105,42 @@ class RunLogWriter:
         )
         self._channels[topic] = (channel_id, model)
         return channel_id
+
+    def copy_from(self, path: str | Path) -> None:
+        """Copy every schema, channel and message of another log as it is (a truncated
+        log up to its cut). Later typed writes to a copied topic reuse its channel when
+        the model's name matches the copied schema's."""
+        schema_ids: dict[int, int] = {}
+        schema_names: dict[int, str] = {}
+        channel_ids: dict[int, int] = {}
+        for record in _raw_records(Path(path)):
+            if isinstance(record, Schema):
+                schema_ids[record.id] = self._writer.register_schema(
+                    name=record.name, encoding=record.encoding, data=record.data
+                )
+                schema_names[record.id] = record.name
+            elif isinstance(record, Channel):
+                if record.topic in self._channels:
+                    channel_ids[record.id] = self._channels[record.topic][0]
+                    continue
+                new_id = self._writer.register_channel(
+                    topic=record.topic,
+                    message_encoding=record.message_encoding,
+                    schema_id=schema_ids.get(record.schema_id, 0),
+                    metadata=dict(record.metadata),
+                )
+                channel_ids[record.id] = new_id
+                self._channels[record.topic] = (new_id, schema_names.get(record.schema_id, ""))
+            elif isinstance(record, Message) and record.channel_id in channel_ids:
+                self._sequence += 1
+                self._writer.add_message(
+                    channel_ids[record.channel_id],
+                    log_time=record.log_time,
+                    publish_time=record.publish_time,
+                    data=record.data,
+                    sequence=self._sequence,
+                )
+        self.flush()
 
     def flush(self) -> None:
         """Close the open chunk and push it to the OS, so a kill cannot lose it."""
@@ -158,5 +200,63 @@ def read_log(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[
             raise UserError(f"run log {path} is corrupt: {err}") from None
 
 
+def _raw_records(path: Path) -> Iterator[object]:
+    """The mcap records of a log, in file order, up to the cut of a truncated file."""
+    with open(path, "rb") as f:
+        try:
+            yield from StreamReader(f, skip_magic=False).records
+        except Exception as err:  # as in read_log: a bad record short of the end is damage
+            if f.tell() >= path.stat().st_size:
+                return
+            raise UserError(f"run log {path} is corrupt: {err}") from None
+
+
 def read_topic(path: str | Path, topic: str) -> list[LogMessage]:
     return list(read_log(path, [topic]))
+
+
+def append_to_log(path: str | Path, records: Iterable[tuple[str, Record]]) -> None:
+    """Add ``(topic, record)`` pairs to a finished log.
+
+    A finished MCAP file ends in its summary and cannot be appended to, so the
+    whole log is rewritten: every schema, channel and message of the old file is
+    copied as it is (same schemas, same log times, same order), the new records
+    follow through the usual typed path, and the new file replaces the old one
+    atomically. A crash in between leaves the old log untouched. A lock file
+    keeps two writers (two ``v2f eval`` at once) from losing each other's records.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise UserError(f"no run log at {path}")
+    tmp = path.with_name(path.name + ".append")
+    with _locked(path.with_name(path.name + ".lock")):
+        writer = RunLogWriter(tmp)
+        try:
+            writer.copy_from(path)
+            for topic, record in records:
+                writer.write(topic, record)
+        except BaseException:
+            writer.close()
+            tmp.unlink(missing_ok=True)
+            raise
+        writer.close()
+        os.replace(tmp, path)
+
+
+class _locked:
+    """An exclusive advisory lock on ``path`` (created if missing) while in the block."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self) -> None:
+        import fcntl
+
+        self._file = open(self.path, "a")  # noqa: SIM115 - closed in __exit__
+        fcntl.flock(self._file, fcntl.LOCK_EX)
+
+    def __exit__(self, *exc) -> None:
+        import fcntl
+
+        fcntl.flock(self._file, fcntl.LOCK_UN)
+        self._file.close()
