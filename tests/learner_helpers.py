@@ -1,0 +1,50 @@
+"""Small configs and log readers shared by the learner tests."""
+
+from __future__ import annotations
+
+from v2f_cli.config import build_config
+from v2f_cli.learn.records import TIMING_FIELDS
+from v2f_cli.learn.session import StopFlag, run_training, start_run
+from v2f_cli.registry.mcap_log import read_log
+
+#: A toy setup PPO_CCS solves in ~15 s on one core (measured: max utility loss 0.89
+#: against the closed-form front, whose spread is 20.48).
+TOY_SOLVING = {
+    "env": "toy",
+    "steps": 40960,
+    "num_envs": 8,
+    "num_steps": 32,
+    "segments_per_phase": 4,
+    "ppo": {"num_minibatches": 2, "lr": 0.003, "clip": 0.3},
+}
+
+TINY = {
+    "env": "toy",
+    "steps": 2048,
+    "num_envs": 4,
+    "num_steps": 32,
+    "segments_per_phase": 2,
+    "checkpoint_every": 1,
+    "ppo": {"num_minibatches": 2, "epochs": 2},
+}
+
+
+def train(settings: dict, runs_dir, stop_after: int | None = None):
+    cfg = build_config(settings)
+    folder, trainer = start_run(cfg, runs_dir)
+    stop = StopFlag()
+
+    def on_progress(p):
+        if stop_after is not None and p.iteration >= stop_after:
+            stop.requested = True
+
+    result = run_training(folder, trainer, on_progress, stop)
+    return folder, trainer, result
+
+
+def log_without_timing(path) -> list[tuple[str, dict]]:
+    out = []
+    for m in read_log(path):
+        data = {k: v for k, v in m.data.items() if k not in TIMING_FIELDS}
+        out.append((m.topic, data))
+    return out

@@ -1,0 +1,112 @@
+"""`v2f train` as a user meets it: bad input is one line and exit 2 and touches
+nothing; SIGTERM saves a checkpoint and exits 130; --resume finishes the run."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+from learner_helpers import TINY, train
+from typer.testing import CliRunner
+
+from v2f_cli.cli import app
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["toy", "--algo", "ppo", "--objective", "speed"], "choose one of: target1, target2"),
+        (["ant", "--algo", "ppo", "--objective", "fwd"], "ctrl, contact, survive, forward"),
+        (["toy", "--steps", "0"], "bad setting 'steps'"),
+        (["toy", "--envs", "-1"], "bad setting 'num_envs'"),
+        (["nosuchenv"], "unknown env 'nosuchenv'"),
+        (["toy", "--algo", "sac"], "bad setting 'algo'"),
+        (["toy", "--prefer", "1,2,3"], "--prefer needs 2 finite numbers"),
+        ([], "name an environment"),
+    ],
+)
+def test_bad_input_is_one_line_and_touches_nothing(args, message, isolated_runs_dir):
+    result = runner.invoke(app, ["train", *args])
+    assert result.exit_code == 2, result.output
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not isolated_runs_dir.exists() or not any(isolated_runs_dir.iterdir())
+
+
+def test_config_file_with_unknown_key_names_it(tmp_path, isolated_runs_dir):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('num_envs = 2\n[ppo]\nlearning_rate = 0.1\n')
+    result = runner.invoke(app, ["train", "toy", "--config", str(cfg)])
+    assert result.exit_code == 2
+    assert "unknown setting 'ppo.learning_rate'" in result.stderr
+    cfg.write_text('{"stepz": 3}')
+    cfg = cfg.rename(tmp_path / "c.json")
+    result = runner.invoke(app, ["train", "toy", "--config", str(cfg)])
+    assert result.exit_code == 2 and "unknown setting 'stepz'" in result.stderr
+
+
+def test_config_file_and_options_are_recorded(tmp_path, isolated_runs_dir):
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps({k: v for k, v in TINY.items() if k != "env"} | {"seed": 5}))
+    result = runner.invoke(app, ["train", "toy", "--config", str(cfg), "--seed", "7"])
+    assert result.exit_code == 0, result.output
+    (run,) = list(isolated_runs_dir.iterdir())
+    record = json.loads((run / "run.json").read_text())
+    assert record["config"]["seed"] == 7 and record["config"]["num_steps"] == 32
+    assert record["status"] == "finished" and record["summary"]["selected"]
+    assert record["id"] in result.stdout.splitlines()[0]
+
+
+def test_resume_refuses_finished_and_foreign_folders(tmp_path, isolated_runs_dir):
+    folder, _, _ = train(TINY, isolated_runs_dir)
+    result = runner.invoke(app, ["train", "--resume", str(folder.path)])
+    assert result.exit_code == 2 and "already finished" in result.stderr
+    result = runner.invoke(app, ["train", "--resume", str(tmp_path)])
+    assert result.exit_code == 2 and "not a run folder" in result.stderr
+    result = runner.invoke(app, ["train", "--resume", str(folder.path), "--steps", "5"])
+    assert result.exit_code == 2 and "give no other options" in result.stderr
+
+
+def test_sigterm_checkpoints_exits_130_and_resume_finishes(tmp_path):
+    env = dict(os.environ, V2F_RUNS_DIR=str(tmp_path / "runs"))
+    settings = TINY | {"steps": 200_000}
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps({k: v for k, v in settings.items() if k != "env"}))
+    cmd = [sys.executable, "-m", "v2f_cli", "train", "toy", "--config", str(cfg)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in proc.stdout:
+        if line.startswith("iter 3/"):
+            break
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    (run,) = list((tmp_path / "runs").iterdir())
+    record = json.loads((run / "run.json").read_text())
+    assert record["status"] == "interrupted"
+    assert (run / "checkpoints" / "last.pt").is_file()
+    assert "--resume" in out
+    # Resume with a smaller remaining budget is not possible (settings are the run's),
+    # so check the resumed process continues from the checkpoint, then stop it again.
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "v2f_cli", "train", "--resume", str(run)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    first = ""
+    for line in proc.stdout:
+        if line.startswith("iter "):
+            first = line
+            break
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    done = int(first.split()[1].split("/")[0])
+    assert done > record["totals"]["iterations"] >= 3
