@@ -109,11 +109,11 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, content, args, needle):
     assert needle in lines[0]
 
 
-def test_run_mode_not_built_yet():
+def test_run_mode_missing_run():
     result = runner.invoke(app, ["ccs", "runs/some-run"])
     assert result.exit_code == 2
     lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and "'v2f ccs RUN' is not built yet" in lines[0]
+    assert len(lines) == 1 and "no run 'runs/some-run'" in lines[0]
 
 
 def test_no_arguments():

@@ -1,7 +1,8 @@
 """`v2f ccs`: the convex coverage set of a set of value vectors.
 
 Thin: read and check the points, hand them to the CCS engine, print a table or one
-JSON object. `v2f ccs RUN` (a run folder) is a later issue.
+JSON object. `v2f ccs RUN`: the CCS a PPO_CCS run found, from its log (see
+:mod:`v2f_cli.report.ccs_report`), optionally as a figure (``--plot``).
 """
 
 from __future__ import annotations
@@ -21,7 +22,11 @@ from v2f_cli.ccs.corners import corner_weights
 from v2f_cli.ccs.metrics import hypervolume
 from v2f_cli.ccs.points_io import default_reference, load_points, parse_ref
 from v2f_cli.ccs.prune import ccs_indices
-from v2f_cli.errors import fail, user_errors
+from v2f_cli.commands.options import RUNS_DIR
+from v2f_cli.errors import UserError, fail, user_errors
+from v2f_cli.registry.runs import open_run, resolve_runs_dir
+from v2f_cli.report import ccs_report
+from v2f_cli.report.console import print_json, stdout_console
 
 
 class OutputFormat(str, Enum):
@@ -71,7 +76,10 @@ def corners_table(result: dict) -> Table:
 def ccs(
     run: Annotated[
         str | None,
-        typer.Argument(help="A run folder (not built yet: use --points).", show_default=False),
+        typer.Argument(
+            help="A PPO_CCS run (id or folder): its CCS, corner weights and Delta_r history.",
+            show_default=False,
+        ),
     ] = None,
     points: Annotated[
         Path | None,
@@ -94,12 +102,27 @@ def ccs(
             show_default=False,
         ),
     ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot",
+            help="With RUN: write a PNG of Delta_r over episodes, S pairwise and W over time.",
+            show_default=False,
+        ),
+    ] = None,
+    runs_dir: Path | None = RUNS_DIR,
 ) -> None:
-    """The convex coverage set of value vectors: members, corner weights, hypervolume."""
+    """The CCS of a run (S, corner weights, Delta_r) or of value vectors (--points)."""
+    if run is not None and points is not None:
+        raise UserError("give a RUN or --points FILE, not both")
+    if run is not None:
+        if ref is not None:
+            raise UserError("--ref is for --points")
+        return _ccs_of_run(run, output_format, plot, runs_dir)
+    if plot is not None:
+        raise UserError("--plot is for 'v2f ccs RUN'")
     if points is None:
-        if run is not None:
-            raise fail("'v2f ccs RUN' is not built yet; use 'v2f ccs --points FILE'")
-        raise fail("give --points FILE (a JSON list of value vectors)")
+        raise fail("give a RUN, or --points FILE (a JSON list of value vectors)")
     data = load_points(points)
     ref_point = None if ref is None else parse_ref(ref, data.points.shape[1])
     result = ccs_result(data.objectives, data.points, ref_point)
@@ -111,3 +134,23 @@ def ccs(
     console.print(corners_table(result))
     ref_text = ", ".join(f"{x:.6g}" for x in result["reference_point"])
     console.print(f"hypervolume {result['hypervolume']:.6g} (reference point {ref_text})")
+
+
+def _ccs_of_run(run: str, output_format: OutputFormat, plot: Path | None, runs_dir) -> None:
+    folder = open_run(run, resolve_runs_dir(runs_dir))
+    data = ccs_report.ccs_run_data(folder, folder.load())
+    if plot is not None:
+        from v2f_cli.report.plots import ccs_figure
+
+        ccs_figure(data, plot)
+    if output_format is OutputFormat.json:
+        print_json(data | {"plot": None if plot is None else str(plot)})
+        return
+    console = stdout_console()
+    console.print(ccs_report.members_table(data))
+    console.print(ccs_report.corners_table(data))
+    console.print(ccs_report.history_table(data))
+    for line in ccs_report.summary_lines(data):
+        console.print(line)
+    if plot is not None:
+        console.print(f"plot written to {plot}")

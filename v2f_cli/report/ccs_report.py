@@ -1,0 +1,173 @@
+"""`v2f ccs RUN`: the CCS a PPO_CCS run found, read from its log and run record.
+
+Everything comes from the run folder: the last ``/ccs`` record holds S (each
+member's snapshot, measured raw values, normalised values and the weight it was
+trained under), the corner weights with their improvements, the marginal weight
+and Delta_r; the earlier ``/ccs`` records give Delta_r over training; ``/iorm``
+gives W after every iteration; run.json gives the preference and the selected
+policy. ``None`` in improvements and Delta_r means infinite (an unbounded
+optimistic value before every extreme weight has been explored).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rich.markup import escape
+from rich.table import Table
+
+from v2f_cli.envs.presets import get_preset
+from v2f_cli.errors import UserError
+from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM
+from v2f_cli.registry.mcap_log import read_log
+from v2f_cli.registry.run_record import RunRecord
+from v2f_cli.registry.runs import RunFolder, shown_status
+
+
+def no_ccs_message(record: RunRecord) -> str:
+    return (
+        f"run {record.id} is single-objective PPO ({record.label}): it has no CCS; "
+        "'v2f eval' and 'v2f explain' describe its final policy"
+    )
+
+
+def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
+    """S, corners, improvements, marginal weight, Delta_r history and W history, as data."""
+    if record.algo == "ppo":
+        raise UserError(no_ccs_message(record))
+    history, iorm = [], []
+    for m in read_log(folder.log_path, [TOPIC_CCS, TOPIC_IORM]):
+        (history if m.topic == TOPIC_CCS else iorm).append(m.data)
+    if not history:
+        raise UserError(
+            f"run {record.id} has no CCS records yet (status {shown_status(record)}): "
+            "its first segment has not ended"
+        )
+    last = history[-1]
+    preset = get_preset(record.env)
+    preference = record.summary.get("preference")
+    selected = record.summary.get("selected")
+    members = []
+    for m in last["members"]:
+        label = m["label"]
+        entry = {
+            "snapshot": label["snapshot"],
+            "raw": label["raw"],
+            "value": m["value"],
+            "weight": label["weight"],
+            "utility": None if preference is None else float(np.dot(preference, label["raw"])),
+            "selected": label["snapshot"] == selected,
+        }
+        members.append(entry)
+    mw = last["marginal_weight"]
+    return {
+        "run": record.id,
+        "env": record.env,
+        "label": record.label,
+        "status": shown_status(record),
+        "objectives": preset.objective_names,
+        "shorts": preset.vocabulary.shorts,
+        "objective_scales": record.objective_scales,
+        "preference": preference,
+        "selected": selected,
+        "members": members,
+        "corner_weights": last["corner_weights"],
+        "improvements": last["improvements"],
+        "marginal_weight": mw,
+        "delta_max": last["delta_max"],
+        "delta_r": last["delta_r"],
+        "converged": last["converged"],
+        "step": last["step"],
+        "episodes": last["episodes"],
+        "history": [
+            {
+                "step": h["step"],
+                "episodes": h["episodes"],
+                "phase": h["phase"],
+                "segment": h["segment"],
+                "weight": h["weight"],
+                "measured_raw": h["measured_raw"],
+                "entered": h["entered"],
+                "snapshot": h["snapshot"],
+                "delta_max": h["delta_max"],
+                "delta_r": h["delta_r"],
+            }
+            for h in history
+        ],
+        "iorm": [
+            {"step": r["step"], "phase": r["phase"], "row": r["row"], "W": r["W"]} for r in iorm
+        ],
+    }
+
+
+def _num(x: float | None, digits: int = 4) -> str:
+    return "inf" if x is None else f"{x:.{digits}f}"
+
+
+def _vec(xs: list[float], digits: int = 3) -> str:
+    return "[" + ", ".join(f"{x:.{digits}f}" for x in xs) + "]"
+
+
+def members_table(data: dict) -> Table:
+    """S: one row per member, raw measured values, the weight it was trained under."""
+    table = Table(title=f"S, the CCS of {data['run']}: {len(data['members'])} policies")
+    table.add_column("snapshot")
+    for short in data["shorts"]:
+        table.add_column(escape(short), justify="right")
+    table.add_column("trained under w", justify="right")
+    table.add_column("utility", justify="right")
+    for m in data["members"]:
+        name = f"{m['snapshot']} (selected)" if m["selected"] else m["snapshot"]
+        table.add_row(
+            name,
+            *(f"{v:.2f}" for v in m["raw"]),
+            _vec(m["weight"]),
+            "-" if m["utility"] is None else f"{m['utility']:.2f}",
+        )
+    table.caption = (
+        "raw values measured at the segment's end (mean undiscounted returns); utility = "
+        f"preference {_vec(data['preference'] or [], 2)} . raw"
+    )
+    return table
+
+
+def corners_table(data: dict) -> Table:
+    """Corner weights of V*_S with AOLS's improvement at each; the marginal one marked."""
+    table = Table(title="Corner weights (normalised objectives)")
+    for short in data["shorts"]:
+        table.add_column(escape(f"w({short})"), justify="right")
+    table.add_column("improvement", justify="right")
+    table.add_column("")
+    mw = data["marginal_weight"]
+    for w, imp in zip(data["corner_weights"], data["improvements"], strict=True):
+        mark = "marginal" if mw is not None and np.allclose(w, mw) else ""
+        table.add_row(*(f"{x:.4f}" for x in w), _num(imp, 5), mark)
+    return table
+
+
+def history_table(data: dict) -> Table:
+    """Delta_r at every segment end (the paper's Figure 2 as numbers)."""
+    table = Table(title="Delta_r over training (at each segment end)")
+    for col in ("episodes", "step", "phase", "segment", "trained under w", "entered S", "Delta_r"):
+        table.add_column(col, justify="left" if col in ("trained under w",) else "right")
+    for h in data["history"]:
+        table.add_row(
+            str(h["episodes"]),
+            str(h["step"]),
+            str(h["phase"]),
+            str(h["segment"]),
+            _vec(h["weight"]),
+            h["snapshot"] or "no",
+            _num(h["delta_r"]),
+        )
+    table.caption = "inf: the optimistic bound is still unbounded"
+    return table
+
+
+def summary_lines(data: dict) -> list[str]:
+    mw = data["marginal_weight"]
+    return [
+        f"marginal weight {'none' if mw is None else _vec(mw, 4)}; "
+        f"Delta_max {_num(data['delta_max'], 5)}, Delta_r {_num(data['delta_r'])}"
+        + (" (converged)" if data["converged"] else ""),
+        f"selected policy {data['selected'] or 'none yet'}",
+    ]
