@@ -195,3 +195,20 @@ def test_engine_does_not_import_torch():
     code = "import sys, v2f_cli.ccs; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_set_v_max_changes_the_bound_and_round_trips():
+    # S = {e1, e2} explored at e1 and e2 with epsilon 0: at the corner (1/2, 1/2) the LP
+    # gives max (v1 + v2) / 2 s.t. v1 <= 1, v2 <= 1 (and v <= v_max), against
+    # V*_S = 1/2. So Delta = 1/2 with loose caps, and 0.8 - 1/2 = 0.3 with caps 0.8.
+    a = AOLS(2, epsilon=0.0)
+    a.add_solution(np.array([1.0, 0.0]), np.array([1.0, 0.0]))
+    assert a.next_weight().tolist() == [0.0, 1.0]
+    a.add_solution(np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    a.set_v_max(np.array([5.0, 5.0]))
+    assert a.delta_max == pytest.approx(0.5)
+    a.set_v_max(np.array([0.8, 0.8]))
+    assert a.delta_max == pytest.approx(0.3)
+    assert a.marginal_weight == pytest.approx([0.5, 0.5])
+    b = AOLS.from_dict(json.loads(json.dumps(a.to_dict())))
+    assert b.v_max.tolist() == [0.8, 0.8] and b.delta_max == pytest.approx(0.3)

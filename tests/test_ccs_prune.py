@@ -10,8 +10,24 @@ from hypothesis import strategies as st
 
 from v2f_cli.ccs.prune import ccs, ccs_indices
 
-# Deep Sea Treasure (MO-Gymnasium's deep-sea-treasure-v0): the ten treasures, each with
-# minus the number of steps to reach it on the shortest path.
+# MO-Gymnasium's deep-sea-treasure-v0 (its default, "convex" map after Yang et al. 2019):
+# each treasure with minus the number of steps to reach it on the shortest path.
+DST_CONVEX = np.array(
+    [
+        [0.7, -1],
+        [8.2, -3],
+        [11.5, -5],
+        [14.0, -7],
+        [15.1, -8],
+        [16.1, -9],
+        [19.6, -13],
+        [20.3, -14],
+        [22.4, -17],
+        [23.7, -19],
+    ]
+)
+
+# Its concave-deep-sea-treasure-v0 (Vamplew et al. 2018's values), same shortest paths.
 DST = np.array(
     [
         [1, -1],
@@ -37,6 +53,20 @@ def test_deep_sea_treasure_convex_hull():
     assert ccs_indices(DST).tolist() == [0, 9]
     chord = -1 + (DST[:, 0] - 1) * (-18 / 123)
     assert np.all(DST[1:9, 1] < chord[1:9])
+
+
+def test_deep_sea_treasure_default_map():
+    # Hand check of the one point that drops out: the chord from (19.6, -13) to
+    # (22.4, -17) falls 4 per 2.8 of treasure, so at 20.3 it is at -13 - 0.7 * 4 / 2.8
+    # = -14.0, exactly where (20.3, -14) sits. It ties on that chord and never wins
+    # alone, so the tie rule (strictly best somewhere) leaves it out; the other nine
+    # are each the unique best for some weight.
+    assert ccs_indices(DST_CONVEX).tolist() == [0, 1, 2, 3, 4, 5, 6, 8, 9]
+    chord_at_20_3 = -13 - 0.7 * 4 / 2.8
+    assert chord_at_20_3 == pytest.approx(-14.0)
+    w1 = np.linspace(0, 1, 200001)
+    W = np.stack([w1, 1 - w1], axis=1)
+    assert set(np.argmax(W @ DST_CONVEX.T, axis=1).tolist()) == {0, 1, 2, 3, 4, 5, 6, 8, 9}
 
 
 def test_deep_sea_treasure_dense_grid():

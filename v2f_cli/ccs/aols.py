@@ -133,6 +133,12 @@ class AOLS:
         self._region = region
         self._cache = None
 
+    def set_v_max(self, v_max: np.ndarray | None) -> None:
+        """Change the per-objective caps of the optimistic bound (the learner raises them
+        as better values are measured). S and the explored weights are unchanged."""
+        self.v_max = None if v_max is None else self._vector(v_max, "v_max", allow_inf=True)
+        self._cache = None
+
     @property
     def members(self) -> list[Member]:
         return list(self._members)

@@ -49,8 +49,7 @@ class WeightPicker:
         """Give AOLS the measured (normalised) value; True if it entered S."""
         self.measured.append([float(x) for x in value])
         entered = self.aols.add_solution(weight, value, label=label)
-        self.aols.v_max = optimistic_caps(np.asarray(self.measured))
-        self.aols._cache = None  # v_max changed: the derived bounds are stale
+        self.aols.set_v_max(optimistic_caps(np.asarray(self.measured)))
         return entered
 
     def state(self) -> dict:
