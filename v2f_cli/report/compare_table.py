@@ -1,0 +1,253 @@
+"""`v2f compare`: the paper's Table I from the registry, and the same data in five formats.
+
+One row per objective (raw undiscounted returns), then the env's scalar return
+and the episode length; one column per method label (``PPO (Rfor)``,
+``PPO_CCS``, ...). A cell is the mean ± std (population) over the evaluation
+episodes of each run's selected policy, pooled over every run in the column
+(several seeds of one method): the header says how many runs and episodes.
+
+The builders here are pure: they take evaluation results and return data, a
+``rich.table.Table`` or text. Choosing runs and evaluating them is
+:func:`select_runs` and the command's job.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+
+import numpy as np
+from rich.markup import escape
+from rich.table import Table
+
+from v2f_cli.errors import UserError
+from v2f_cli.registry.run_record import RunRecord
+from v2f_cli.registry.runs import RunFolder, list_runs, open_run, shown_status
+from v2f_cli.report.eval_cache import EvalResult
+
+ENV_RETURN = "env return"
+LENGTH = "episode length"
+
+
+# ---------------------------------------------------------------- choosing runs
+
+
+def _finished(runs: list[tuple[RunFolder, RunRecord]]) -> list[tuple[RunFolder, RunRecord]]:
+    return [(f, r) for f, r in runs if r.status == "finished"]
+
+
+def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFolder, RunRecord]]:
+    """The runs a comparison is about, oldest first within a label.
+
+    No refs: the latest finished run of each label, on ``env`` or else on the env
+    of the latest finished run. A ref is a run id or path, else a method label
+    (every finished run with that label, on ``env`` if given).
+    """
+    finished = _finished(list_runs(runs_dir))
+    if not refs:
+        if env is not None:
+            finished = [(f, r) for f, r in finished if r.env == env]
+        if not finished:
+            where = f" on env '{env}'" if env is not None else ""
+            raise UserError(
+                f"no finished runs{where} in {runs_dir}; train some first, e.g. 'v2f train ant'"
+            )
+        target = finished[-1][1].env
+        latest: dict[str, tuple[RunFolder, RunRecord]] = {}
+        for folder, record in finished:
+            if record.env == target:
+                latest[record.label] = (folder, record)
+        return [latest[label] for label in sorted(latest)]
+
+    chosen: dict[str, tuple[RunFolder, RunRecord]] = {}
+    for ref in refs:
+        try:
+            folder = open_run(ref, runs_dir)
+        except UserError:
+            folder = None
+        if folder is None:
+            for found in _runs_labelled(ref, finished, env):
+                chosen[found[1].id] = found
+            continue
+        record = folder.load()
+        if record.status != "finished":
+            raise UserError(
+                f"run {record.id} is {shown_status(record)}; compare takes finished runs"
+            )
+        chosen[record.id] = (folder, record)
+    picked = list(chosen.values())
+    envs = sorted({r.env for _, r in picked})
+    if env is not None and envs != [env]:
+        others = ", ".join(f"{r.id} ({r.env})" for _, r in picked if r.env != env)
+        raise UserError(f"--env {env} but these runs are on another env: {others}")
+    if len(envs) > 1:
+        detail = "; ".join(f"{e}: {sum(1 for _, r in picked if r.env == e)} runs" for e in envs)
+        raise UserError(f"runs from different envs ({detail}); compare runs of one env")
+    return picked
+
+
+def _runs_labelled(
+    ref: str, finished: list[tuple[RunFolder, RunRecord]], env: str | None
+) -> list[tuple[RunFolder, RunRecord]]:
+    """Every finished run whose label is ``ref`` (case-insensitive), on ``env`` if given."""
+    matches = [(f, r) for f, r in finished if r.label.lower() == ref.lower()]
+    if not matches:
+        known = ", ".join(sorted({r.label for _, r in finished})) or "none"
+        raise UserError(
+            f"'{ref}' is neither a run nor the label of a finished run "
+            f"(labels: {known}); see 'v2f runs list'"
+        )
+    if env is not None:
+        matches = [(f, r) for f, r in matches if r.env == env]
+        if not matches:
+            raise UserError(f"no finished run labelled '{ref}' on env '{env}'")
+    return matches
+
+
+# ---------------------------------------------------------------- the data
+
+
+@dataclass(frozen=True)
+class RunEval:
+    """One run's selected policy, evaluated."""
+
+    record: RunRecord
+    result: EvalResult
+    cache_file: str
+
+
+def _stats(x: np.ndarray) -> tuple[float, float]:
+    return float(x.mean()), float(x.std())
+
+
+def compare_data(evals: list[RunEval]) -> dict:
+    """Rows, columns and pooled mean ± std; columns keep the order labels first appear."""
+    if not evals:
+        raise UserError("nothing to compare")
+    first = evals[0].result
+    rows = [*first.shorts, ENV_RETURN, LENGTH]
+    by_label: dict[str, list[RunEval]] = {}
+    for e in evals:
+        by_label.setdefault(e.record.label, []).append(e)
+    columns = []
+    for label, group in by_label.items():
+        returns = np.concatenate([np.asarray(g.result.returns, dtype=float) for g in group])
+        scalars = np.concatenate([np.asarray(g.result.scalar_returns, dtype=float) for g in group])
+        lengths = np.concatenate([np.asarray(g.result.lengths, dtype=float) for g in group])
+        cells = [_stats(returns[:, i]) for i in range(returns.shape[1])]
+        cells += [_stats(scalars), _stats(lengths)]
+        columns.append(
+            {
+                "label": label,
+                "n_runs": len(group),
+                "n_episodes": int(returns.shape[0]),
+                "runs": [
+                    {
+                        "run": g.record.id,
+                        "seed": g.record.seed,
+                        "policy": g.result.policy,
+                        "episodes": g.result.episodes,
+                        "eval_seed": g.result.seed,
+                        "cache_file": g.cache_file,
+                    }
+                    for g in group
+                ],
+                "mean": [c[0] for c in cells],
+                "std": [c[1] for c in cells],
+            }
+        )
+    return {"env": evals[0].record.env, "rows": rows, "columns": columns}
+
+
+def _counts(col: dict) -> str:
+    runs = "run" if col["n_runs"] == 1 else "runs"
+    return f"{col['n_runs']} {runs}, {col['n_episodes']} ep."
+
+
+def _header(col: dict) -> str:
+    return f"{col['label']} ({_counts(col)})"
+
+
+def _cell(col: dict, i: int, digits: int = 2) -> str:
+    return f"{col['mean'][i]:.{digits}f} ± {col['std'][i]:.{digits}f}"
+
+
+# ---------------------------------------------------------------- the formats
+
+
+def compare_table(data: dict) -> Table:
+    table = Table(title=f"Comparison on {data['env']} (selected policy of each run)")
+    table.add_column("objective")
+    for col in data["columns"]:
+        table.add_column(escape(_header(col)), justify="right")
+    for i, row in enumerate(data["rows"]):
+        table.add_row(escape(row), *(_cell(col, i) for col in data["columns"]))
+    table.caption = (
+        "mean ± std (population) over evaluation episodes of undiscounted raw returns, "
+        "pooled over the runs of a column"
+    )
+    return table
+
+
+def to_markdown(data: dict) -> str:
+    def esc(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    lines = [
+        "| objective | " + " | ".join(esc(_header(c)) for c in data["columns"]) + " |",
+        "|---|" + "---:|" * len(data["columns"]),
+    ]
+    for i, row in enumerate(data["rows"]):
+        lines.append(f"| {esc(row)} | " + " | ".join(_cell(c, i) for c in data["columns"]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+LATEX_SPECIAL = {"&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{",
+                 "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+                 "\\": r"\textbackslash{}"}  # fmt: skip
+
+
+def latex_escape(text: str) -> str:
+    return "".join(LATEX_SPECIAL.get(ch, ch) for ch in text)
+
+
+def to_latex(data: dict) -> str:
+    cols = data["columns"]
+    out = [
+        r"\begin{table}[t]",
+        r"\centering",
+        r"\begin{tabular}{l" + "r" * len(cols) + "}",
+        r"\toprule",
+        "Objective & " + " & ".join(latex_escape(c["label"]) for c in cols) + r" \\",
+        " & " + " & ".join(f"({c['n_runs']} runs, {c['n_episodes']} ep.)" for c in cols) + r" \\",
+        r"\midrule",
+    ]
+    for i, row in enumerate(data["rows"]):
+        cells = [f"${c['mean'][i]:.2f} \\pm {c['std'][i]:.2f}$" for c in cols]
+        out.append(latex_escape(row) + " & " + " & ".join(cells) + r" \\")
+    out += [
+        r"\bottomrule",
+        r"\end{tabular}",
+        f"\\caption{{Mean $\\pm$ std of undiscounted returns on {latex_escape(data['env'])}, "
+        "selected policy of each run.}",
+        r"\end{table}",
+    ]
+    return "\n".join(out) + "\n"
+
+
+CSV_FIELDS = ["objective", "label", "mean", "std", "n_runs", "n_episodes"]
+
+
+def to_csv(data: dict) -> str:
+    """Long format: one line per (objective, label), full precision."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(CSV_FIELDS)
+    for i, row in enumerate(data["rows"]):
+        for c in data["columns"]:
+            writer.writerow(
+                [row, c["label"], repr(c["mean"][i]), repr(c["std"][i]), c["n_runs"],
+                 c["n_episodes"]]
+            )  # fmt: skip
+    return buf.getvalue()
