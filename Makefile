@@ -31,8 +31,27 @@ bench: install
 	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,bench]"
 	$(BIN)/python -m bench.run_all
 
+# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 15 min on
+# 2 cores), then the paper's Table I and the explanation of the PPO_CCS run, in ./runs.
+# A tiny version: make run RUN_ENV=toy RUN_BASELINES="target1 target2" RUN_STEPS=2048 \
+#   RUN_NUM_STEPS=64 RUN_ENVS=4
+RUN_ENV ?= ant
+RUN_BASELINES ?= forward survive
+RUN_STEPS ?= 400000
+RUN_NUM_STEPS ?= 1024
+RUN_ENVS ?= 8
+RUN_TRAIN = --steps $(RUN_STEPS) --num-steps $(RUN_NUM_STEPS) --envs $(RUN_ENVS)
+LATEST_CCS = $(BIN)/v2f runs list --format json | $(BIN)/python -c "import json, sys; \
+	print([r['id'] for r in json.load(sys.stdin) if r['algo'] == 'ppo-ccs' \
+	and r['env'] == '$(RUN_ENV)' and r['status'] == 'finished'][-1])"
+
 run: install
-	$(BIN)/v2f train ant --steps 20000
+	$(BIN)/v2f train $(RUN_ENV) $(RUN_TRAIN)
+	for objective in $(RUN_BASELINES); do \
+		$(BIN)/v2f train $(RUN_ENV) --algo ppo --objective $$objective $(RUN_TRAIN) || exit 1; \
+	done
+	$(BIN)/v2f compare --env $(RUN_ENV)
+	$(BIN)/v2f explain "$$($(LATEST_CCS))"
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
