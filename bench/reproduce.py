@@ -1,0 +1,76 @@
+"""The paper's Table I at a stated budget: train every method on ant for several seeds.
+
+Runs ``v2f train`` as subprocesses, ``--jobs`` at a time (2 on a 2-core machine:
+each run steps its envs on one core), into ``--runs-dir`` (default
+``runs/repro``), and records which run is which in
+``bench/results/reproduce.json``. Evaluation and the table come after, from the
+run folders (``v2f compare --runs-dir runs/repro``), so every number is traceable.
+
+    python -m bench.reproduce --steps 1000000 --seeds 0 1 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+METHODS = {
+    "PPO (Rfor)": ["--algo", "ppo", "--objective", "forward"],
+    "PPO (Rsurv)": ["--algo", "ppo", "--objective", "survive"],
+    "PPO (env reward)": ["--algo", "ppo", "--objective", "env"],
+    "PPO_CCS": ["--algo", "ppo-ccs"],
+}
+RESULTS = Path(__file__).parent / "results" / "reproduce.json"
+
+
+def run_one(label: str, seed: int, steps: int, runs_dir: Path, log_dir: Path) -> dict:
+    cmd = [sys.executable, "-m", "v2f_cli", "train", "ant", *METHODS[label]]
+    cmd += ["--steps", str(steps), "--seed", str(seed), "--runs-dir", str(runs_dir)]
+    log = log_dir / f"{label.replace(' ', '_').replace('(', '').replace(')', '')}-s{seed}.log"
+    start = time.time()
+    with open(log, "w") as out:
+        rc = subprocess.call(cmd, stdout=out, stderr=subprocess.STDOUT)
+    first = log.read_text().splitlines()[0] if log.exists() else ""
+    run_id = first.split()[1] if first.startswith("run ") else None
+    return {
+        "label": label,
+        "seed": seed,
+        "steps": steps,
+        "run": run_id,
+        "returncode": rc,
+        "wall_seconds": round(time.time() - start, 1),
+        "command": " ".join(cmd[1:]),
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1_000_000)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--runs-dir", type=Path, default=Path("runs/repro"))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS))
+    args = parser.parse_args(argv)
+    log_dir = args.runs_dir / "logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [(label, seed) for seed in args.seeds for label in args.methods]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        futures = [
+            pool.submit(run_one, label, seed, args.steps, args.runs_dir, log_dir)
+            for label, seed in jobs
+        ]
+        done = []
+        for f in futures:
+            done.append(f.result())
+            print(json.dumps(done[-1]), flush=True)
+            RESULTS.parent.mkdir(parents=True, exist_ok=True)
+            RESULTS.write_text(json.dumps({"runs_dir": str(args.runs_dir), "runs": done}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
