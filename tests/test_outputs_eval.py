@@ -128,3 +128,27 @@ def test_a_running_run_is_not_evaluated(runs):
     path.write_text(json.dumps(record))
     assert "still running" in one_error_line(runner.invoke(app, ["eval", ccs]))
     assert not (root / ccs / "eval").exists()
+
+
+def _schemas(path):
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    return {
+        c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].data)
+        for c in summary.channels.values()
+    }
+
+
+def test_appending_keeps_every_schema(runs):
+    root, ccs, _ = runs
+    log = root / ccs / "log.mcap"
+    before = _schemas(log)
+    eval_json(ccs, "--episodes", "1")
+    eval_json(ccs, "--policy", "final", "--episodes", "1")
+    after = _schemas(log)
+    assert {t: s for t, s in after.items() if t != TOPIC_EVAL} == before
+    assert after[TOPIC_EVAL][0] == "EvalRecord"
+    assert [m.data["policy"] for m in read_log(log, [TOPIC_EVAL])][-1] == "final"
+    assert not list((root / ccs).glob("log.mcap.append"))
