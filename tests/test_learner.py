@@ -96,9 +96,7 @@ def test_short_ant_run_writes_every_topic(isolated_runs_dir):
     assert record.config["ppo"]["clip"] == 0.2 and record.totals.steps == 4096
 
 
-def test_divergence_marks_the_run_failed_and_keeps_the_checkpoint(
-    isolated_runs_dir, monkeypatch
-):
+def test_divergence_marks_the_run_failed_and_keeps_the_checkpoint(isolated_runs_dir, monkeypatch):
     from v2f_cli.learn import trainer as trainer_module
     from v2f_cli.learn.ppo import NonFiniteError
     from v2f_cli.learn.session import TrainingFailed

@@ -41,7 +41,7 @@ def test_bad_input_is_one_line_and_touches_nothing(args, message, isolated_runs_
 
 def test_config_file_with_unknown_key_names_it(tmp_path, isolated_runs_dir):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('num_envs = 2\n[ppo]\nlearning_rate = 0.1\n')
+    cfg.write_text("num_envs = 2\n[ppo]\nlearning_rate = 0.1\n")
     result = runner.invoke(app, ["train", "toy", "--config", str(cfg)])
     assert result.exit_code == 2
     assert "unknown setting 'ppo.learning_rate'" in result.stderr
