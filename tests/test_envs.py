@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -128,16 +130,23 @@ def test_unknown_objective_lists_valid_ones():
     assert get_preset("ant").objective_index("Rfor") == 3
 
 
-def test_mo_without_extra_says_how_to_install():
-    pytest.importorskip("gymnasium")
-    try:
-        import mo_gymnasium  # noqa: F401
-
-        pytest.skip("mo-gymnasium is installed")
-    except ImportError:
-        pass
+def test_mo_without_extra_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mo_gymnasium", None)  # import now fails
     with pytest.raises(UserError, match="pip install 'v2f\\[mo\\]'"):
         get_preset("mo:deep-sea-treasure-v0")
+
+
+def test_mo_gymnasium_ids_give_their_reward_vector():
+    pytest.importorskip("mo_gymnasium")
+    preset = get_preset("mo:mo-hopper-v5")
+    assert preset.n_objectives == 3 and preset.source == "mo-gymnasium"
+    env = VectorRewardEnv(preset, 2)
+    env.reset(seed=0)
+    res = env.step(np.zeros((2, 3)))
+    assert res.rewards.shape == (2, 3)
+    np.testing.assert_allclose(res.scalar_rewards, res.rewards.sum(axis=1))
+    with pytest.raises(UserError, match="cannot make"):
+        get_preset("mo:no-such-env-v0")
 
 
 def test_user_preset_folder_extends_vocabulary(tmp_path, monkeypatch):

@@ -29,6 +29,7 @@ runner = CliRunner()
         (["toy", "--algo", "sac"], "bad setting 'algo'"),
         (["toy", "--prefer", "1,2,3"], "--prefer needs 2 finite numbers"),
         ([], "name an environment"),
+        (["mo:deep-sea-treasure-v0"], "needs continuous (Box) actions"),
     ],
 )
 def test_bad_input_is_one_line_and_touches_nothing(args, message, isolated_runs_dir):

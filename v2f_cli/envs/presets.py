@@ -18,6 +18,7 @@ from __future__ import annotations
 import importlib.resources
 import json
 import os
+import warnings
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
@@ -126,7 +127,9 @@ def _mo_preset(gym_id: str) -> EnvPreset:
     import gymnasium as gym
 
     try:
-        env = gym.make(gym_id)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = gym.make(gym_id)
     except Exception as err:  # gymnasium raises several types for unknown ids
         raise UserError(f"MO-Gymnasium cannot make '{gym_id}': {err}") from None
     n = int(env.unwrapped.reward_space.shape[0])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import warnings
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
@@ -76,11 +77,30 @@ def validate_for_preset(cfg: TrainConfig) -> None:
         raise UserError(f"objective_scales needs {preset.n_objectives} numbers for {cfg.env}")
     if cfg.objective_scales is not None and min(cfg.objective_scales) <= 0:
         raise UserError("objective_scales must all be positive")
+    _check_action_space(preset)
     if cfg.algo == "ppo-ccs" and preset.n_objectives < 2:
         raise UserError(f"{cfg.env} has one objective; use --algo ppo")
     from v2f_cli.learn.trainer import preference_weights
 
     preference_weights(preset, cfg.prefer)
+
+
+def _check_action_space(preset) -> None:
+    """The actor is a diagonal Gaussian: continuous (Box) actions only."""
+    import gymnasium as gym
+
+    from v2f_cli.envs.vector import make_single_env
+
+    with warnings.catch_warnings():  # construction warnings are not the user's concern here
+        warnings.simplefilter("ignore")
+        env = make_single_env(preset)
+    space = env.action_space
+    env.close()
+    if not isinstance(space, gym.spaces.Box):
+        raise UserError(
+            f"{preset.name} has a {type(space).__name__} action space; v2f's actor needs "
+            "continuous (Box) actions"
+        )
 
 
 def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
@@ -195,6 +215,7 @@ def _pid() -> int:
 
 
 def _close_and_record(folder, log, trainer: Trainer, status, error, summary=None) -> None:
+    trainer.close()
     log.close()
     record = folder.load()
     record.status = status
