@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 from rich.live import Live
+from rich.progress_bar import ProgressBar
 from rich.table import Table
 
 from v2f_cli.commands.options import RUNS_DIR
@@ -34,9 +35,10 @@ def _fmt(values: list[float] | None, digits: int = 2) -> str:
 def progress_table(p: Progress, names: list[str]) -> Table:
     table = Table(show_header=False, box=None, padding=(0, 1))
     table.add_row("phase", f"{p.phase}/{p.phases} ({p.objective})")
+    table.add_row("progress", ProgressBar(total=p.total_steps, completed=p.step, width=40))
     table.add_row("steps", f"{p.step:,} / {p.total_steps:,}  ({p.iteration}/{p.iterations} iters)")
     table.add_row("steps/s", f"{p.steps_per_second:,.0f}")
-    table.add_row(f"returns {names}", _fmt(p.recent_returns))
+    table.add_row(f"returns ({', '.join(names)})", _fmt(p.recent_returns))
     table.add_row("IORM row", _fmt(p.weight, 3))
     table.add_row("Delta_r", "-" if p.delta_r is None else f"{p.delta_r:.4f}")
     return table
@@ -51,7 +53,7 @@ def progress_line(p: Progress) -> str:
     )
 
 
-def summary_table(record) -> Table:
+def summary_table(record, folder_path) -> Table:
     table = Table(title=f"Run {record.id}: {record.label} on {record.env} ({record.status})")
     table.add_column("item")
     table.add_column("value")
@@ -72,7 +74,7 @@ def summary_table(record) -> Table:
             table.add_row("final Delta_r", f"{s['delta_r']:.4f}")
     if s.get("selected"):
         table.add_row("selected policy", s["selected"])
-    table.add_row("folder", str(record.id))
+    table.add_row("folder", str(folder_path))
     return table
 
 
@@ -150,7 +152,7 @@ def train(
         print(f"error: {failure}", file=sys.stderr)
         raise typer.Exit(1) from None
     record = folder.load()
-    out.print(summary_table(record))
+    out.print(summary_table(record, folder.path))
     if result.status == "interrupted":
         out.print(f"interrupted; continue with: v2f train --resume {folder.path}")
         raise typer.Exit(EXIT_INTERRUPTED)
