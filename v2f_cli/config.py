@@ -78,6 +78,16 @@ class TrainConfig(BaseModel):
     obs_norm: bool = Field(True, description="Normalise observations with running statistics.")
     checkpoint_every: int = Field(5, gt=0, description="Write checkpoints/last.pt every N iters.")
     torch_threads: int = Field(1, gt=0, description="torch intra-op threads.")
+    engine: Literal["sync", "subproc"] = Field(
+        "sync",
+        description=(
+            "How the copies are stepped: sync (one process) or subproc (engine_workers worker "
+            "processes). Both give the same transitions for a seed; only the speed differs."
+        ),
+    )
+    engine_workers: int = Field(
+        2, gt=0, description="Worker processes for engine=subproc (at most num_envs are used)."
+    )
 
     @model_validator(mode="after")
     def _check_algo(self) -> TrainConfig:

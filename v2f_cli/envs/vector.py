@@ -183,6 +183,18 @@ def _single_env_state(env: gym.Env) -> dict:
 def _set_single_env_state(env: gym.Env, state: dict) -> None:
     base = env.unwrapped
     base.np_random.bit_generator.state = state["rng"]
+    # A restored copy is mid-episode and may never have been reset in this process:
+    # OrderEnforcing must not demand a reset (it raised ResetNeeded on resuming any
+    # gym.make env), and the passive checker's first-step check, which compares with
+    # the reset's data, has nothing to compare with (the original run did it).
+    wrapper = env
+    while isinstance(wrapper, gym.Wrapper):
+        if isinstance(wrapper, gym.wrappers.OrderEnforcing):
+            wrapper._has_reset = True
+        if isinstance(wrapper, gym.wrappers.PassiveEnvChecker):
+            wrapper.checked_step = True
+            wrapper.checked_data_reuse = True
+        wrapper = wrapper.env
     limit = _time_limit(env)
     if limit is not None and "elapsed" in state:
         limit._elapsed_steps = state["elapsed"]

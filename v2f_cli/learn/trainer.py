@@ -19,8 +19,9 @@ import numpy as np
 import torch
 
 from v2f_cli.config import TrainConfig
+from v2f_cli.envs.engine import make_vector_env
 from v2f_cli.envs.presets import EnvPreset
-from v2f_cli.envs.vector import Episode, VectorRewardEnv
+from v2f_cli.envs.vector import Episode
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.gae import per_objective_gae
 from v2f_cli.learn.networks import ActorCritic
@@ -108,7 +109,7 @@ class Trainer:
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)
-        self.env = VectorRewardEnv(preset, cfg.num_envs)
+        self.env = make_vector_env(preset, cfg.num_envs, cfg.engine, cfg.engine_workers)
         obs_dim = self.env._obs.shape[1]
         act_dim = int(np.prod(self.env.single_action_space.shape))
         self.n = preset.n_objectives
@@ -385,6 +386,10 @@ class Trainer:
             s = self.picker.aols.summary()
             summary |= {"delta_max": s["delta_max"], "delta_r": s["delta_r"]}
         return TrainResult("finished", selected, summary)
+
+    def close(self) -> None:
+        """Release the environments (the subproc engine's workers exit)."""
+        self.env.close()
 
     # ---- checkpoints ----------------------------------------------------------------
 
