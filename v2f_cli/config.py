@@ -77,7 +77,14 @@ class TrainConfig(BaseModel):
     )
     obs_norm: bool = Field(True, description="Normalise observations with running statistics.")
     checkpoint_every: int = Field(5, gt=0, description="Write checkpoints/last.pt every N iters.")
-    torch_threads: int = Field(1, gt=0, description="torch intra-op threads.")
+    torch_threads: int = Field(
+        1,
+        gt=0,
+        description=(
+            "torch intra-op threads for the PPO update (the rollout's inference always uses "
+            "one, leaving the other cores to the env workers)."
+        ),
+    )
     engine: Literal["sync", "subproc"] = Field(
         "sync",
         description=(

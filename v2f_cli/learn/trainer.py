@@ -212,6 +212,9 @@ class Trainer:
         return self.picker.start_segment(seg.objective)
 
     def collect_rollout(self) -> Rollout:
+        # Inference on N rows gains nothing from more threads, and idle-spinning ones
+        # would take the cores the env workers step on: the rollout runs on one.
+        torch.set_num_threads(1)
         first = self.scales is None
         rollout = self.collector.collect(self.model, self.scales)
         if first:  # estimate the objective scales once, then keep them frozen
@@ -222,6 +225,7 @@ class Trainer:
         return rollout
 
     def update(self, rollout: Rollout, adv: torch.Tensor, ret: torch.Tensor) -> dict:
+        torch.set_num_threads(self.cfg.torch_threads)
         batch = RolloutBatch(
             obs=rollout.obs.flatten(0, 1),
             actions=rollout.actions.flatten(0, 1),
