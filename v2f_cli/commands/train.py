@@ -88,12 +88,15 @@ def train(
     weights: str | None = typer.Option(
         None, "--weights", help="IORM rows by: marginal (default), corner or fixed."
     ),
-    steps: int | None = typer.Option(None, "--steps", help="Total env steps [default: 1000000]."),
-    envs: int | None = typer.Option(None, "--envs", help="Env copies [default: 8]."),
+    steps: int | None = typer.Option(None, "--steps", help="Total env steps (default 1000000)."),
+    envs: int | None = typer.Option(None, "--envs", help="Env copies (default 8)."),
     num_steps: int | None = typer.Option(
-        None, "--num-steps", help="Steps per copy per iteration [default: 2048]."
+        None, "--num-steps", help="Steps per copy per iteration (default 2048)."
     ),
-    seed: int | None = typer.Option(None, "--seed", help="Random seed [default: 0]."),
+    seed: int | None = typer.Option(None, "--seed", help="Random seed (default 0)."),
+    engine: str | None = typer.Option(
+        None, "--engine", help="Env stepping: sync (default, one process) or subproc (workers)."
+    ),
     prefer: str | None = typer.Option(
         None,
         "--prefer",
@@ -108,6 +111,7 @@ def train(
     out = stdout_console()
     if resume is not None:
         given = [env, algo, objective, weights, steps, envs, num_steps, seed, prefer, config]
+        given.append(engine)
         if any(x is not None for x in given):
             raise UserError("--resume takes the run's own settings; give no other options")
         folder = open_run(resume, root)
@@ -127,6 +131,7 @@ def train(
             "num_steps": num_steps,
             "seed": seed,
             "prefer": prefer,
+            "engine": engine,
         }
         values |= {k: v for k, v in cli.items() if v is not None}
         cfg = build_config(values)
