@@ -155,3 +155,27 @@ def test_truncated_steps_bootstrap_from_the_true_final_observation():
         assert not torch.allclose(roll.next_values[t, i], roll.values[t + 1, i])
     not_done = ~roll.done[:-1]
     assert torch.equal(roll.next_values[:-1][not_done], roll.values[1:][not_done])
+
+
+def test_selection_replays_each_member_on_held_out_seeds(isolated_runs_dir):
+    from v2f_cli.envs import get_preset
+    from v2f_cli.learn.evaluate import run_episodes
+    from v2f_cli.learn.selection import SELECTION_SEED
+
+    folder, _, _ = train(TINY | {"select_episodes": 3}, isolated_runs_dir)
+    summary = folder.load().summary
+    members = summary["ccs"]
+    assert summary["selected_by"] == "eval" and len(members) >= 2
+    best = max(members, key=lambda m: m["utility_selection"])
+    assert summary["selected"] == best["snapshot"]
+    for m in members:
+        policy = load_snapshot(folder.policies / f"{m['snapshot']}.pt")
+        replay = run_episodes(get_preset("toy"), policy, 3, SELECTION_SEED)
+        returns = np.mean([r.returns for r in replay], axis=0)
+        assert returns.tolist() == pytest.approx(m["selection_returns"])
+        assert m["utility"] == m["utility_selection"] == pytest.approx(returns.sum())
+        assert m["utility_training"] == pytest.approx(sum(m["raw"]))
+    folder, _, _ = train(TINY | {"select_by": "training"}, isolated_runs_dir / "t")
+    summary = folder.load().summary
+    best = max(summary["ccs"], key=lambda m: m["utility_training"])
+    assert summary["selected"] == best["snapshot"] and "utility_selection" not in best

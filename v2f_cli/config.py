@@ -49,6 +49,14 @@ class TrainConfig(BaseModel):
             "own scalar reward), an objective name, or comma-separated weights on raw values."
         ),
     )
+    select_by: Literal["eval", "training"] = Field(
+        "eval",
+        description=(
+            "Rank the CCS members for --prefer by deterministic replays on held-out seeds "
+            "(eval) or by the returns measured during training (training)."
+        ),
+    )
+    select_episodes: int = Field(5, ge=1, description="Replays per CCS member for selection.")
     hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
     critic: Literal["heads", "separate"] = Field(
         "heads", description="One critic trunk with I heads, or I separate critic networks."

@@ -29,6 +29,7 @@ from v2f_cli.learn.normalize import ObsNormalizer, RewardScaler
 from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
 from v2f_cli.learn.schedule import Segment, plan_segments
+from v2f_cli.learn.selection import select_member
 from v2f_cli.learn.snapshots import save_snapshot
 from v2f_cli.learn.weights import WeightPicker
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
@@ -368,20 +369,24 @@ class Trainer:
         self.save_policy("final", self.measured_value(), None)
         members = []
         if self.cfg.algo == "ppo-ccs":
-            for m in self.picker.aols.members:
-                raw = np.asarray(m.label["raw"])
-                members.append(
-                    {
-                        "snapshot": m.label["snapshot"],
-                        "raw": raw.tolist(),
-                        "weight": m.label["weight"],
-                        "utility": float(self.preference @ raw),
-                    }
-                )
-        selected = max(members, key=lambda m: m["utility"])["snapshot"] if members else "final"
+            members = [
+                {key: m.label[key] for key in ("snapshot", "raw", "weight")}
+                for m in self.picker.aols.members
+            ]
+        selected = "final"
+        if members:
+            selected = select_member(
+                members,
+                self.preference,
+                self.preset,
+                self.folder.policies,
+                self.cfg.select_by,
+                self.cfg.select_episodes,
+            )
         summary = {
             "selected": selected,
             "preference": self.preference.tolist(),
+            "selected_by": self.cfg.select_by if members else "final policy",
             "ccs": members,
             "snapshots": list(self.snapshots),
             "W": self.picker.W.tolist() if self.cfg.algo == "ppo-ccs" else None,
