@@ -94,6 +94,10 @@ def run_v2f(args, engine: str, threads: int) -> dict:
         "torch_threads": threads,
         "engine": engine,
         "engine_workers": args.workers,
+        # Training throughput: the one-off replays that pick the reported policy at the
+        # end (learn/selection.py) are not training and SB3 has none; the bench's
+        # iteration_steps_per_second leaves them out either way.
+        "select_by": "training",
         "ppo": {"epochs": args.epochs, "num_minibatches": max(1, batch // args.minibatch_size)},
     }
     cfg = build_config(settings)
