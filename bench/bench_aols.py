@@ -55,10 +55,10 @@ def iteration_seconds(override: float | None) -> tuple[float, str]:
     if override is not None:
         return override, "given"
     if THROUGHPUT.exists():
-        data = json.loads(THROUGHPUT.read_text())
-        sps = data.get("v2f_default_steps_per_second")
-        if sps:
-            return 16384 / sps, "bench/results/throughput.json"
+        runs = json.loads(THROUGHPUT.read_text())["raw"]["v2f"].get("sync:1", [])
+        if runs:
+            sps = float(np.median([r["iteration_steps_per_second"] for r in runs]))
+            return 16384 / sps, "bench/results/throughput.json (sync engine, iterations)"
     return FALLBACK_ITERATION_SECONDS, "fallback 2.3k steps/s"
 
 
