@@ -46,15 +46,19 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
     preset = get_preset(record.env)
     preference = record.summary.get("preference")
     selected = record.summary.get("selected")
+    # The run's own ranking (held-out replays when it selected by evaluation).
+    ranked = {m["snapshot"]: m for m in record.summary.get("ccs", [])}
     members = []
     for m in last["members"]:
         label = m["label"]
+        training = None if preference is None else float(np.dot(preference, label["raw"]))
         entry = {
             "snapshot": label["snapshot"],
             "raw": label["raw"],
             "value": m["value"],
             "weight": label["weight"],
-            "utility": None if preference is None else float(np.dot(preference, label["raw"])),
+            "utility": ranked.get(label["snapshot"], {}).get("utility", training),
+            "utility_training": training,
             "selected": label["snapshot"] == selected,
         }
         members.append(entry)
@@ -124,8 +128,9 @@ def members_table(data: dict) -> Table:
             "-" if m["utility"] is None else f"{m['utility']:.2f}",
         )
     table.caption = (
-        "raw values measured at the segment's end (mean undiscounted returns); utility = "
-        f"preference {_vec(data['preference'] or [], 2)} . raw"
+        "raw values measured at the segment's end (mean undiscounted returns); utility: "
+        "what the run ranked by (held-out deterministic replays, or these values) under "
+        f"the preference {_vec(data['preference'] or [], 2)}"
     )
     return table
 
