@@ -20,7 +20,7 @@ from v2f_cli.errors import UserError
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
 from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
-from v2f_cli.registry.mcap_log import RunLogWriter, read_log
+from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.runs import RunFolder, create_run, shown_status
 
 
@@ -140,41 +140,17 @@ def reopen_run(folder: RunFolder) -> Trainer:
 
 def _keep_log_until(folder: RunFolder, step: int) -> RunLogWriter:
     """Reopen the log for a resumed run: keep every record up to the checkpoint's step
-    (later ones are redone), then continue writing in the same file."""
+    (later ones are redone) and every evaluation, then continue writing in the same file."""
     old = folder.log_path
-    kept = list(read_log(old)) if old.exists() else []
     tmp = old.with_suffix(".mcap.resume")
     writer = RunLogWriter(tmp)
-    replay = _Replay(writer)
-    for m in kept:
-        if m.step <= step or m.topic == TOPIC_EVAL:
-            replay.write(m)
+    if old.exists():
+        writer.copy_from(old, keep=lambda topic, s: s <= step or topic == TOPIC_EVAL)
     writer.flush()
     old.unlink(missing_ok=True)
     tmp.rename(old)
     writer.path = old
     return writer
-
-
-class _Replay:
-    """Writes logged dicts back through their pydantic models (schemas stay the same)."""
-
-    def __init__(self, writer: RunLogWriter):
-        from v2f_cli.learn import records as rec
-
-        self.writer = writer
-        self.models = {
-            rec.TOPIC_UPDATE: rec.UpdateRecord,
-            rec.TOPIC_EPISODE: rec.EpisodeRecord,
-            rec.TOPIC_IORM: rec.IormRecord,
-            rec.TOPIC_CCS: rec.CcsRecord,
-            rec.TOPIC_EVAL: rec.EvalRecord,
-        }
-
-    def write(self, m) -> None:
-        model = self.models.get(m.topic)
-        if model is not None:
-            self.writer.write(m.topic, model.model_validate(m.data), log_time=m.log_time)
 
 
 def run_training(

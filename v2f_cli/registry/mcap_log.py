@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -106,10 +106,12 @@ class RunLogWriter:
         self._channels[topic] = (channel_id, model)
         return channel_id
 
-    def copy_from(self, path: str | Path) -> None:
+    def copy_from(self, path: str | Path, keep: Callable[[str, int], bool] | None = None) -> None:
         """Copy every schema, channel and message of another log as it is (a truncated
-        log up to its cut). Later typed writes to a copied topic reuse its channel when
-        the model's name matches the copied schema's."""
+        log up to its cut); with ``keep(topic, step)``, only the messages it accepts.
+        Later typed writes to a copied topic reuse its channel when the model's name
+        matches the copied schema's."""
+        topics: dict[int, str] = {}
         schema_ids: dict[int, int] = {}
         schema_names: dict[int, str] = {}
         channel_ids: dict[int, int] = {}
@@ -131,7 +133,12 @@ class RunLogWriter:
                 )
                 channel_ids[record.id] = new_id
                 self._channels[record.topic] = (new_id, schema_names.get(record.schema_id, ""))
+                topics[record.id] = record.topic
             elif isinstance(record, Message) and record.channel_id in channel_ids:
+                if keep is not None:
+                    step = int(json.loads(record.data).get("step", 0))
+                    if not keep(topics.get(record.channel_id, ""), step):
+                        continue
                 self._sequence += 1
                 self._writer.add_message(
                     channel_ids[record.channel_id],
