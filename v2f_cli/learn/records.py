@@ -14,6 +14,17 @@ TOPIC_IORM = "/iorm"
 TOPIC_CCS = "/ccs"
 TOPIC_EVAL = "/eval"
 TIMING_FIELDS = ("steps_per_second", "wall_seconds")
+#: The PPO statistics an UpdateRecord carries, as ppo_update returns them.
+UPDATE_STATS = (
+    "policy_loss",
+    "value_loss",
+    "value_loss_per_objective",
+    "entropy",
+    "approx_kl",
+    "clip_fraction",
+    "explained_variance",
+    "grad_norm",
+)
 
 
 class UpdateRecord(Record):

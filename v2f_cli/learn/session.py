@@ -7,19 +7,19 @@ The run's status in run.json always says what happened: ``finished``,
 
 from __future__ import annotations
 
+import os
 import signal
-import sys
 import warnings
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
 from v2f_cli.config import TrainConfig
-from v2f_cli.envs.presets import get_preset
+from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
-from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
+from v2f_cli.learn.trainer import Progress, Trainer, TrainResult, preference_weights
 from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.runs import RunFolder, create_run, shown_status
 
@@ -66,7 +66,7 @@ def stop_signals(flag: StopFlag):
             signal.signal(s, handler)
 
 
-def validate_for_preset(cfg: TrainConfig) -> None:
+def validate_for_preset(cfg: TrainConfig) -> EnvPreset:
     """Checks that need the env (names of objectives), before any folder is made."""
     preset = get_preset(cfg.env)
     if cfg.algo == "ppo" and cfg.objective != "env":
@@ -80,9 +80,8 @@ def validate_for_preset(cfg: TrainConfig) -> None:
     _check_action_space(preset)
     if cfg.algo == "ppo-ccs" and preset.n_objectives < 2:
         raise UserError(f"{cfg.env} has one objective; use --algo ppo")
-    from v2f_cli.learn.trainer import preference_weights
-
     preference_weights(preset, cfg.prefer)
+    return preset
 
 
 def _check_action_space(preset) -> None:
@@ -104,8 +103,7 @@ def _check_action_space(preset) -> None:
 
 
 def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
-    validate_for_preset(cfg)
-    preset = get_preset(cfg.env)
+    preset = validate_for_preset(cfg)
     folder, _ = create_run(
         runs_dir,
         {
@@ -161,7 +159,7 @@ def run_training(
     resumed: bool = False,
 ) -> TrainResult:
     """Train to the end or to a stop; the run record tells the outcome either way."""
-    folder.update(status="running", error=None, pid=_pid())
+    folder.update(status="running", error=None, pid=os.getpid())
     log = _keep_log_until(folder, trainer.step) if resumed else RunLogWriter(folder.log_path)
     try:
         with stop_signals(stop):
@@ -184,12 +182,6 @@ class TrainingFailed(Exception):
     pass
 
 
-def _pid() -> int:
-    import os
-
-    return os.getpid()
-
-
 def _close_and_record(folder, log, trainer: Trainer, status, error, summary=None) -> None:
     trainer.close()
     log.close()
@@ -204,7 +196,3 @@ def _close_and_record(folder, log, trainer: Trainer, status, error, summary=None
     if summary:
         record.summary = summary
     folder.save(record)
-
-
-def eprint(text: str) -> None:
-    print(text, file=sys.stderr)

@@ -22,6 +22,7 @@ from v2f_cli.config import TrainConfig
 from v2f_cli.envs.engine import make_vector_env
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.vector import Episode
+from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.gae import per_objective_gae
 from v2f_cli.learn.networks import ActorCritic
@@ -58,8 +59,6 @@ def preference_weights(preset: EnvPreset, prefer: str) -> np.ndarray:
     if prefer == "env":
         return np.ones(n)
     if "," in prefer or _is_number(prefer):
-        from v2f_cli.errors import UserError
-
         try:
             p = np.array([float(x) for x in prefer.split(",")])
         except ValueError:
@@ -143,8 +142,6 @@ class Trainer:
         order = [self.preset.objective_index(name) for name in names]
         shares = cfg.phase_shares or [1.0] * len(order)
         if len(shares) != len(order):
-            from v2f_cli.errors import UserError
-
             raise UserError(f"phase_shares has {len(shares)} entries for {len(order)} phases")
         return plan_segments(cfg.iterations, order, shares, cfg.segments_per_phase)
 
@@ -265,14 +262,7 @@ class Trainer:
                 phase=seg.phase,
                 segment=seg.index,
                 weight=self.weight.tolist(),
-                policy_loss=stats["policy_loss"],
-                value_loss=stats["value_loss"],
-                value_loss_per_objective=stats["value_loss_per_objective"],
-                entropy=stats["entropy"],
-                approx_kl=stats["approx_kl"],
-                clip_fraction=stats["clip_fraction"],
-                explained_variance=stats["explained_variance"],
-                grad_norm=stats["grad_norm"],
+                **{name: stats[name] for name in rec.UPDATE_STATS},
                 steps_per_second=self.cfg.batch_size / elapsed,
                 wall_seconds=elapsed,
             ),

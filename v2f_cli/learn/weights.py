@@ -33,7 +33,6 @@ class WeightPicker:
         aols_mode = "corner" if mode == "corner" else "marginal"
         self.aols = AOLS(n_objectives, epsilon=epsilon, mode=aols_mode)
         self.W = np.eye(n_objectives)
-        self.measured: list[list[float]] = []
 
     def start_segment(self, objective: int) -> np.ndarray:
         """The row W[objective] to train under now (AOLS inside R_objective)."""
@@ -47,15 +46,13 @@ class WeightPicker:
 
     def end_segment(self, weight: np.ndarray, value: np.ndarray, label: dict) -> bool:
         """Give AOLS the measured (normalised) value; True if it entered S."""
-        self.measured.append([float(x) for x in value])
         entered = self.aols.add_solution(weight, value, label=label)
-        self.aols.set_v_max(optimistic_caps(np.asarray(self.measured)))
+        self.aols.set_v_max(optimistic_caps(np.array([e.value for e in self.aols.explored])))
         return entered
 
     def state(self) -> dict:
-        return {"W": self.W.tolist(), "aols": self.aols.to_dict(), "measured": self.measured}
+        return {"W": self.W.tolist(), "aols": self.aols.to_dict()}
 
     def load(self, state: dict) -> None:
         self.W = np.asarray(state["W"], dtype=float)
         self.aols = AOLS.from_dict(state["aols"])
-        self.measured = [list(v) for v in state["measured"]]
