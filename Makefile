@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH)
 	echo "$(TORCH)" > $(VENV)/constraints.txt
-	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev]"
+	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast]"
 	touch $(STAMP)
 
 test: install
@@ -28,7 +28,7 @@ lint: install
 	$(BIN)/ruff format --check v2f_cli tests bench
 
 bench: install
-	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,bench]"
+	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast,bench]"
 	$(BIN)/python -m bench.run_all
 
 # `make run`: PPO_CCS and the two single-objective baselines on Ant (about 15 min on

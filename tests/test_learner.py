@@ -157,6 +157,28 @@ def test_truncated_steps_bootstrap_from_the_true_final_observation():
     assert torch.equal(roll.next_values[:-1][not_done], roll.values[1:][not_done])
 
 
+def test_rollout_stores_the_policys_own_logprobs_and_values():
+    """The batched after-the-fact pass gives what a per-step evaluation would."""
+    from v2f_cli.envs import VectorRewardEnv, get_preset
+    from v2f_cli.learn.networks import ActorCritic
+    from v2f_cli.learn.normalize import ObsNormalizer
+    from v2f_cli.learn.rollout import RolloutCollector
+
+    env = VectorRewardEnv(get_preset("toy"), 3)
+    torch.manual_seed(1)
+    act_dim = env.single_action_space.shape[0]
+    model = ActorCritic(env._obs.shape[1], act_dim, 2, critic="separate")
+    collector = RolloutCollector(env, ObsNormalizer(env._obs.shape[1]), 16)
+    collector.start(0)
+    roll = collector.collect(model, np.ones(2))
+    with torch.no_grad():
+        for t in range(16):
+            logprob, _, value = model.evaluate(roll.obs[t], roll.actions[t])
+            assert torch.allclose(roll.logprobs[t], logprob, atol=1e-6)
+            assert torch.allclose(roll.values[t], value, atol=1e-6)
+    assert roll.logprobs.abs().sum() > 0 and roll.values.abs().sum() > 0
+
+
 def test_selection_replays_each_member_on_held_out_seeds(isolated_runs_dir):
     from v2f_cli.envs import get_preset
     from v2f_cli.learn.evaluate import run_episodes

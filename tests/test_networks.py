@@ -17,13 +17,15 @@ def test_shapes(critic):
     obs = torch.randn(7, 5)
     assert m.value(obs).shape == (7, 4)
     assert m.act(obs).shape == (7, 3)
-    action, logp, value = m.step(obs)
-    assert (action.shape, logp.shape, value.shape) == ((7, 3), (7,), (7, 4))
-    assert not (action.requires_grad or logp.requires_grad or value.requires_grad)
+    torch.manual_seed(1)
+    action = m.act(obs)
+    torch.manual_seed(1)
+    assert torch.equal(action, m.dist(obs).sample()), "act draws what the Normal would"
+    assert not action.requires_grad
     lp, ent, v = m.evaluate(obs, action)
     assert (lp.shape, ent.shape, v.shape) == ((7,), (7,), (7, 4))
-    torch.testing.assert_close(lp.detach(), logp)
-    torch.testing.assert_close(v.detach(), value)
+    torch.testing.assert_close(lp, m.dist(obs).log_prob(action).sum(-1))
+    torch.testing.assert_close(v, m.value(obs))
     assert lp.requires_grad and v.requires_grad
 
 

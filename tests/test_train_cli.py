@@ -30,6 +30,8 @@ runner = CliRunner()
         (["toy", "--prefer", "1,2,3"], "--prefer needs 2 finite numbers"),
         ([], "name an environment"),
         (["mo:deep-sea-treasure-v0"], "needs continuous (Box) actions"),
+        (["toy", "--engine", "envpool"], "no EnvPool version; use --engine sync or subproc"),
+        (["toy", "--engine", "gpu"], "bad setting 'engine'"),
     ],
 )
 def test_bad_input_is_one_line_and_touches_nothing(args, message, isolated_runs_dir):

@@ -93,15 +93,18 @@ class TrainConfig(BaseModel):
             "one, leaving the other cores to the env workers)."
         ),
     )
-    engine: Literal["sync", "subproc"] = Field(
-        "sync",
+    engine: Literal["auto", "sync", "subproc", "envpool"] = Field(
+        "auto",
         description=(
-            "How the copies are stepped: sync (one process) or subproc (engine_workers worker "
-            "processes). Both give the same transitions for a seed; only the speed differs."
+            "How the copies are stepped: sync (one process), subproc (engine_workers worker "
+            "processes) or envpool (EnvPool's threads; MuJoCo presets with an envpool block). "
+            "auto takes envpool where it can, else sync; a run records the engine it used."
         ),
     )
     engine_workers: int = Field(
-        2, gt=0, description="Worker processes for engine=subproc (at most num_envs are used)."
+        2,
+        gt=0,
+        description="Worker processes (subproc) or threads (envpool); at most num_envs are used.",
     )
 
     @model_validator(mode="after")

@@ -95,7 +95,10 @@ def train(
     ),
     seed: int | None = typer.Option(None, "--seed", help="Random seed (default 0)."),
     engine: str | None = typer.Option(
-        None, "--engine", help="Env stepping: sync (default, one process) or subproc (workers)."
+        None,
+        "--engine",
+        help="Env stepping: auto (default: envpool where possible, else sync), sync, subproc "
+        "or envpool.",
     ),
     prefer: str | None = typer.Option(
         None,

@@ -1,7 +1,12 @@
-"""Pick the stepping engine: one process (``sync``) or worker processes (``subproc``).
+"""Pick the stepping engine: ``sync`` (one process), ``subproc`` (worker
+processes) or ``envpool`` (EnvPool's native threads, for presets that have it).
 
-Both give bit-identical transitions for a seed and read each other's
-``get_state``, so the engine is a speed setting, not part of the experiment.
+``sync`` and ``subproc`` give bit-identical transitions for a seed and read
+each other's checkpoints. ``envpool`` steps the same dynamics (checked step by
+step against Gymnasium) with its own reset-noise stream, so its runs are
+reproducible among themselves but not transition for transition equal to the
+other two. ``auto`` (the default) takes envpool where the preset has it and
+the package is installed, else sync.
 """
 
 from __future__ import annotations
@@ -10,16 +15,38 @@ from typing import Literal
 
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.vector import VectorRewardEnv
+from v2f_cli.errors import UserError
 
-Engine = Literal["sync", "subproc"]
+Engine = Literal["auto", "sync", "subproc", "envpool"]
 
 
-def make_vector_env(preset: EnvPreset, num_envs: int, engine: Engine = "sync", workers: int = 2):
-    """A VectorRewardEnv, or a ShardedVectorEnv over ``workers`` processes."""
+def resolve_engine(engine: str, preset: EnvPreset) -> str:
+    """The concrete engine for ``engine`` on ``preset``; a UserError if it cannot run."""
+    from v2f_cli.envs.pooled import INSTALL_HINT, envpool_installed
+
+    if engine == "auto":
+        return "envpool" if preset.envpool is not None and envpool_installed() else "sync"
+    if engine == "envpool":
+        if preset.envpool is None:
+            raise UserError(
+                f"env '{preset.name}' has no EnvPool version; use --engine sync or subproc"
+            )
+        if not envpool_installed():
+            raise UserError(f"the envpool engine needs EnvPool; {INSTALL_HINT}")
+    return engine
+
+
+def make_vector_env(preset: EnvPreset, num_envs: int, engine: str = "sync", workers: int = 2):
+    """The vector env of a concrete engine (``auto`` is resolved first)."""
+    engine = resolve_engine(engine, preset)
     if engine == "sync":
         return VectorRewardEnv(preset, num_envs)
     if engine == "subproc":
         from v2f_cli.envs.subproc import ShardedVectorEnv
 
         return ShardedVectorEnv(preset, num_envs, workers)
-    raise ValueError(f"unknown engine {engine!r} (sync or subproc)")
+    if engine == "envpool":
+        from v2f_cli.envs.pooled import EnvPoolVectorEnv
+
+        return EnvPoolVectorEnv(preset, num_envs, workers)
+    raise ValueError(f"unknown engine {engine!r} (auto, sync, subproc or envpool)")

@@ -34,6 +34,24 @@ MO_INSTALL_HINT = (
 )
 
 
+class EnvPoolSpec(BaseModel):
+    """The same task in EnvPool (the ``envpool`` engine), where it has one."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    task_id: str = Field(description="EnvPool's id of the task, e.g. Ant-v5.")
+    kwargs: dict[str, Any] = Field(
+        default_factory=dict, description="Passed to envpool.make; must describe the same task."
+    )
+    obs_dim: int | None = Field(
+        default=None, gt=0, description="Keep only the leading entries of EnvPool's observation."
+    )
+    info_keys: list[str] | None = Field(
+        default=None,
+        description="EnvPool's names for info_keys, in the same order, where they differ.",
+    )
+
+
 class EnvPreset(BaseModel):
     """How to build one environment and name its objectives."""
 
@@ -47,6 +65,9 @@ class EnvPreset(BaseModel):
         default_factory=list, description="Step-info keys of the reward components, in order."
     )
     kwargs: dict[str, Any] = Field(default_factory=dict, description="Passed to gym.make.")
+    envpool: EnvPoolSpec | None = Field(
+        default=None, description="The same task in EnvPool, for the envpool engine."
+    )
     vocabulary: Vocabulary
 
     @property

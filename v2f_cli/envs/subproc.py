@@ -31,7 +31,7 @@ import numpy as np
 
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.vector import (
-    Episode,
+    EpisodeTracker,
     StepResult,
     _set_single_env_state,
     _single_env_state,
@@ -140,9 +140,7 @@ class ShardedVectorEnv:
         self._buf = ctx.RawArray("b", self._layout.nbytes)
         self._views = self._layout.views(self._buf)
         self._obs = self._views["obs"]  # the current observation, shared with the workers
-        self._ep_returns = np.zeros((num_envs, self.n_objectives))
-        self._ep_scalar = np.zeros(num_envs)
-        self._ep_length = np.zeros(num_envs, dtype=np.int64)
+        self.tracker = EpisodeTracker(num_envs, self.n_objectives)
         self.shards = split_shards(num_envs, workers)
         self._conns = []
         self._procs = []
@@ -176,9 +174,7 @@ class ShardedVectorEnv:
         for conn, (lo, _) in zip(self._conns, self.shards, strict=True):
             self._send(conn, ("reset", None if seed is None else seed + lo))
         self._gather()
-        self._ep_returns[:] = 0.0
-        self._ep_scalar[:] = 0.0
-        self._ep_length[:] = 0
+        self.tracker.clear()
         return self._obs.copy()
 
     def step(self, actions: np.ndarray) -> StepResult:
@@ -198,23 +194,7 @@ class ShardedVectorEnv:
         scalar = v["scalar"].copy()
         terminated = v["terminated"].copy()
         truncated = v["truncated"].copy()
-        self._ep_returns += rewards
-        self._ep_scalar += scalar
-        self._ep_length += 1
-        episodes: list[Episode] = []
-        for i in np.flatnonzero(terminated | truncated):
-            episodes.append(
-                Episode(
-                    int(i),
-                    self._ep_returns[i].copy(),
-                    float(self._ep_scalar[i]),
-                    int(self._ep_length[i]),
-                    bool(terminated[i]),
-                )
-            )
-            self._ep_returns[i] = 0.0
-            self._ep_scalar[i] = 0.0
-            self._ep_length[i] = 0
+        episodes = self.tracker.record(rewards, scalar, terminated, truncated)
         return StepResult(
             self._obs.copy(),
             rewards,
@@ -232,9 +212,7 @@ class ShardedVectorEnv:
         envs = [s for shard in self._gather() for s in shard]
         return {
             "obs": self._obs.tolist(),
-            "ep_returns": self._ep_returns.tolist(),
-            "ep_scalar": self._ep_scalar.tolist(),
-            "ep_length": self._ep_length.tolist(),
+            **self.tracker.get_state(),
             "envs": envs,
         }
 
@@ -242,9 +220,7 @@ class ShardedVectorEnv:
         if len(state["envs"]) != self.num_envs:
             raise ValueError(f"state holds {len(state['envs'])} copies, not {self.num_envs}")
         self._obs[:] = np.asarray(state["obs"], dtype=np.float32)
-        self._ep_returns[:] = np.asarray(state["ep_returns"])
-        self._ep_scalar[:] = np.asarray(state["ep_scalar"])
-        self._ep_length[:] = np.asarray(state["ep_length"])
+        self.tracker.set_state(state)
         for conn, (lo, hi) in zip(self._conns, self.shards, strict=True):
             self._send(conn, ("set_state", state["envs"][lo:hi]))
         self._gather()

@@ -61,6 +61,59 @@ class StepResult:
     episodes: list[Episode] = field(default_factory=list)
 
 
+class EpisodeTracker:
+    """Running per-copy returns and lengths; hands back each episode as it ends."""
+
+    def __init__(self, num_envs: int, n_objectives: int):
+        self.returns = np.zeros((num_envs, n_objectives))
+        self.scalar = np.zeros(num_envs)
+        self.length = np.zeros(num_envs, dtype=np.int64)
+
+    def clear(self) -> None:
+        self.returns[:] = 0.0
+        self.scalar[:] = 0.0
+        self.length[:] = 0
+
+    def record(
+        self,
+        rewards: np.ndarray,
+        scalar: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+    ) -> list[Episode]:
+        """Add one step of every copy; the episodes that ended in it, with their totals."""
+        self.returns += rewards
+        self.scalar += scalar
+        self.length += 1
+        episodes = []
+        for i in np.flatnonzero(terminated | truncated):
+            episodes.append(
+                Episode(
+                    int(i),
+                    self.returns[i].copy(),
+                    float(self.scalar[i]),
+                    int(self.length[i]),
+                    bool(terminated[i]),
+                )
+            )
+            self.returns[i] = 0.0
+            self.scalar[i] = 0.0
+            self.length[i] = 0
+        return episodes
+
+    def get_state(self) -> dict:
+        return {
+            "ep_returns": self.returns.tolist(),
+            "ep_scalar": self.scalar.tolist(),
+            "ep_length": self.length.tolist(),
+        }
+
+    def set_state(self, state: dict) -> None:
+        self.returns[:] = np.asarray(state["ep_returns"])
+        self.scalar[:] = np.asarray(state["ep_scalar"])
+        self.length[:] = np.asarray(state["ep_length"])
+
+
 class VectorRewardEnv:
     """N copies of one preset, reset in the same step as they finish."""
 
@@ -73,17 +126,13 @@ class VectorRewardEnv:
         self.n_objectives = preset.n_objectives
         obs_dim = int(np.prod(self.single_observation_space.shape))
         self._obs = np.zeros((num_envs, obs_dim), dtype=np.float32)
-        self._ep_returns = np.zeros((num_envs, self.n_objectives))
-        self._ep_scalar = np.zeros(num_envs)
-        self._ep_length = np.zeros(num_envs, dtype=np.int64)
+        self.tracker = EpisodeTracker(num_envs, self.n_objectives)
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         for i, env in enumerate(self.envs):
             obs, _ = env.reset(seed=None if seed is None else seed + i)
             self._obs[i] = np.ravel(obs)
-        self._ep_returns[:] = 0.0
-        self._ep_scalar[:] = 0.0
-        self._ep_length[:] = 0
+        self.tracker.clear()
         return self._obs.copy()
 
     def step(self, actions: np.ndarray) -> StepResult:
@@ -93,31 +142,16 @@ class VectorRewardEnv:
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         final_obs = np.empty_like(self._obs)
-        episodes: list[Episode] = []
         for i, env in enumerate(self.envs):
             obs, r, term, trunc, info = env.step(actions[i])
             rewards[i] = reward_vector(self.preset, r, info)
             scalar[i] = float(np.sum(r)) if self.preset.source == "mo-gymnasium" else float(r)
             terminated[i], truncated[i] = bool(term), bool(trunc)
             final_obs[i] = np.ravel(obs)
-            self._ep_returns[i] += rewards[i]
-            self._ep_scalar[i] += scalar[i]
-            self._ep_length[i] += 1
             if term or trunc:
-                episodes.append(
-                    Episode(
-                        i,
-                        self._ep_returns[i].copy(),
-                        float(self._ep_scalar[i]),
-                        int(self._ep_length[i]),
-                        bool(term),
-                    )
-                )
-                self._ep_returns[i] = 0.0
-                self._ep_scalar[i] = 0.0
-                self._ep_length[i] = 0
                 obs, _ = env.reset()
             self._obs[i] = np.ravel(obs)
+        episodes = self.tracker.record(rewards, scalar, terminated, truncated)
         return StepResult(
             self._obs.copy(), rewards, scalar, terminated, truncated, final_obs, episodes
         )
@@ -128,17 +162,13 @@ class VectorRewardEnv:
         """Everything needed to continue stepping exactly where we are (JSON-able)."""
         return {
             "obs": self._obs.tolist(),
-            "ep_returns": self._ep_returns.tolist(),
-            "ep_scalar": self._ep_scalar.tolist(),
-            "ep_length": self._ep_length.tolist(),
+            **self.tracker.get_state(),
             "envs": [_single_env_state(env) for env in self.envs],
         }
 
     def set_state(self, state: dict) -> None:
         self._obs[:] = np.asarray(state["obs"], dtype=np.float32)
-        self._ep_returns[:] = np.asarray(state["ep_returns"])
-        self._ep_scalar[:] = np.asarray(state["ep_scalar"])
-        self._ep_length[:] = np.asarray(state["ep_length"])
+        self.tracker.set_state(state)
         for env, s in zip(self.envs, state["envs"], strict=True):
             _set_single_env_state(env, s)
 

@@ -139,16 +139,12 @@ class ActorCritic(nn.Module):
 
     def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
         """Actions (B, A): the mean if ``deterministic``, else a sample."""
+        mean = self.actor_mean(obs)
         if deterministic:
-            return self.actor_mean(obs)
-        return self.dist(obs).sample()
-
-    @torch.no_grad()
-    def step(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One rollout step without autograd: (action (B, A), logprob (B,), value (B, I))."""
-        d = self.dist(obs)
-        action = d.sample()
-        return action, d.log_prob(action).sum(-1), self.value(obs)
+            return mean
+        # The draw Normal(mean, std).sample() makes, without building (and
+        # validating) a distribution object at every rollout step.
+        return torch.normal(mean.detach(), self.actor_log_std.detach().exp().expand_as(mean))
 
     def evaluate(
         self, obs: torch.Tensor, actions: torch.Tensor

@@ -81,37 +81,51 @@ class RolloutCollector:
 
     @torch.no_grad()
     def collect(self, model: ActorCritic, scales: np.ndarray | None) -> Rollout:
-        """Run the current policy for T steps. ``scales=None`` stores raw rewards."""
+        """Run the current policy for T steps. ``scales=None`` stores raw rewards.
+
+        Per step only the actor's mean runs (to sample the action). The policy
+        does not change during a rollout, so the log-probabilities and the
+        critics' values are the same numbers when computed afterwards, in one
+        batched pass over all T x N observations instead of T small ones.
+        """
         b = self.buf
+        t_steps, n = b.logprobs.shape
         episodes: list[Episode] = []
-        truncated_values: list[tuple[int, np.ndarray, torch.Tensor]] = []
+        cut_at: list[tuple[int, np.ndarray]] = []
+        cut_obs: list[np.ndarray] = []
         inv_scale = None if scales is None else 1.0 / np.asarray(scales)
         obs = self._normalize(self.obs, update=not self.obs_counted)
         self.obs_counted = True
-        for t in range(self.num_steps):
+        for t in range(t_steps):
             obs_t = torch.from_numpy(obs)
-            action, logprob, value = model.step(obs_t)
+            action = model.act(obs_t)
             b.obs[t] = obs_t
             b.actions[t] = action
-            b.logprobs[t] = logprob
-            b.values[t] = value
             # The env sees actions clipped to its box; PPO keeps the sampled ones.
             res = self.env.step(np.clip(action.numpy(), self.low, self.high))
             rewards = res.rewards if inv_scale is None else res.rewards * inv_scale
             b.rewards[t] = torch.from_numpy(rewards)
             b.terminated[t] = torch.from_numpy(res.terminated)
-            done = res.terminated | res.truncated
-            b.done[t] = torch.from_numpy(done)
+            b.done[t] = torch.from_numpy(res.terminated | res.truncated)
             cut = np.flatnonzero(res.truncated & ~res.terminated)
             if len(cut):
-                final = torch.from_numpy(self._normalize(res.final_obs[cut], update=False))
-                truncated_values.append((t, cut, model.value(final)))
+                cut_at.append((t, cut))
+                cut_obs.append(self._normalize(res.final_obs[cut], update=False))
             episodes.extend(res.episodes)
             obs = self._normalize(res.obs, update=True)
         self.obs = res.obs
+        flat_obs = b.obs.view(t_steps * n, -1)
+        flat_actions = b.actions.view(t_steps * n, -1)
+        b.logprobs.copy_(model.dist(flat_obs).log_prob(flat_actions).sum(-1).view(t_steps, n))
+        b.values.copy_(model.value(flat_obs).view(t_steps, n, -1))
         b.next_values[:-1] = b.values[1:]
         b.next_values[-1] = model.value(torch.from_numpy(obs))
-        for t, cut, values in truncated_values:
-            b.next_values[t, torch.from_numpy(cut)] = values
+        if cut_obs:
+            # A truncated copy bootstraps from its true final observation.
+            final_values = model.value(torch.from_numpy(np.concatenate(cut_obs)))
+            k = 0
+            for t, cut in cut_at:
+                b.next_values[t, torch.from_numpy(cut)] = final_values[k : k + len(cut)]
+                k += len(cut)
         b.episodes = episodes
         return b

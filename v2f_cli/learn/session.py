@@ -15,6 +15,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from v2f_cli.config import TrainConfig
+from v2f_cli.envs.engine import resolve_engine
 from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.ppo import NonFiniteError
@@ -104,6 +105,8 @@ def _check_action_space(preset) -> None:
 
 def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
     preset = validate_for_preset(cfg)
+    # The record names the engine that ran, not "auto": a resume must use the same one.
+    cfg = cfg.model_copy(update={"engine": resolve_engine(cfg.engine, preset)})
     folder, _ = create_run(
         runs_dir,
         {
