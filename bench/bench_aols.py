@@ -55,10 +55,13 @@ def iteration_seconds(override: float | None) -> tuple[float, str]:
     if override is not None:
         return override, "given"
     if THROUGHPUT.exists():
-        runs = json.loads(THROUGHPUT.read_text())["raw"]["v2f"].get("sync:1", [])
+        # The fastest engine's iterations: the shortest iteration is the strictest share.
+        data = json.loads(THROUGHPUT.read_text())
+        variant = data.get("summary", {}).get("fastest_v2f_variant", "sync:1")
+        runs = data["raw"]["v2f"].get(variant, [])
         if runs:
             sps = float(np.median([r["iteration_steps_per_second"] for r in runs]))
-            return 16384 / sps, "bench/results/throughput.json (sync engine, iterations)"
+            return 16384 / sps, f"bench/results/throughput.json ({variant}, iterations)"
     return FALLBACK_ITERATION_SECONDS, "fallback 2.3k steps/s"
 
 

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).parent / "results" / "throughput.json"
-DEFAULT_VARIANTS = "sync:1,subproc:1,subproc:2"
+DEFAULT_VARIANTS = "envpool:1,sync:1,subproc:1"
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -223,12 +223,11 @@ def machine_info() -> dict:
         "gymnasium": gymnasium.__version__,
         "mujoco": mujoco.__version__,
     }
-    try:
-        import stable_baselines3
-
-        versions["stable_baselines3"] = stable_baselines3.__version__
-    except ImportError:
-        versions["stable_baselines3"] = None
+    for module in ("stable_baselines3", "envpool"):
+        try:
+            versions[module] = __import__(module).__version__
+        except ImportError:
+            versions[module] = None
     return {
         "cpu_model": model,
         "nproc": os.cpu_count(),

@@ -7,6 +7,8 @@ each run steps its envs on one core), into ``--runs-dir`` (default
 run folders (``v2f compare --runs-dir runs/repro``), so every number is traceable.
 
     python -m bench.reproduce --steps 1000000 --seeds 0 1 2
+    python -m bench.reproduce --config bench/configs/zoo_shape.toml \
+        --runs-dir runs/repro-zoo --results bench/results/reproduce_zoo.json
 """
 
 from __future__ import annotations
@@ -28,9 +30,11 @@ METHODS = {
 RESULTS = Path(__file__).parent / "results" / "reproduce.json"
 
 
-def run_one(label: str, seed: int, steps: int, runs_dir: Path, log_dir: Path) -> dict:
+def run_one(label: str, seed: int, args: argparse.Namespace, log_dir: Path) -> dict:
     cmd = [sys.executable, "-m", "v2f_cli", "train", "ant", *METHODS[label]]
-    cmd += ["--steps", str(steps), "--seed", str(seed), "--runs-dir", str(runs_dir)]
+    cmd += ["--steps", str(args.steps), "--seed", str(seed), "--runs-dir", str(args.runs_dir)]
+    if args.config is not None:
+        cmd += ["--config", str(args.config)]
     log = log_dir / f"{label.replace(' ', '_').replace('(', '').replace(')', '')}-s{seed}.log"
     start = time.time()
     with open(log, "w") as out:
@@ -40,7 +44,7 @@ def run_one(label: str, seed: int, steps: int, runs_dir: Path, log_dir: Path) ->
     return {
         "label": label,
         "seed": seed,
-        "steps": steps,
+        "steps": args.steps,
         "run": run_id,
         "returncode": rc,
         "wall_seconds": round(time.time() - start, 1),
@@ -55,21 +59,21 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--runs-dir", type=Path, default=Path("runs/repro"))
     parser.add_argument("--methods", nargs="+", default=list(METHODS))
+    parser.add_argument("--config", type=Path, help="A settings file passed to every run.")
+    parser.add_argument("--results", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     log_dir = args.runs_dir / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     jobs = [(label, seed) for seed in args.seeds for label in args.methods]
     with ThreadPoolExecutor(args.jobs) as pool:
-        futures = [
-            pool.submit(run_one, label, seed, args.steps, args.runs_dir, log_dir)
-            for label, seed in jobs
-        ]
+        futures = [pool.submit(run_one, label, seed, args, log_dir) for label, seed in jobs]
         done = []
         for f in futures:
             done.append(f.result())
             print(json.dumps(done[-1]), flush=True)
-            RESULTS.parent.mkdir(parents=True, exist_ok=True)
-            RESULTS.write_text(json.dumps({"runs_dir": str(args.runs_dir), "runs": done}, indent=2))
+            args.results.parent.mkdir(parents=True, exist_ok=True)
+            record = {"runs_dir": str(args.runs_dir), "config": args.config, "runs": done}
+            args.results.write_text(json.dumps(record, indent=2, default=str))
 
 
 if __name__ == "__main__":

@@ -38,6 +38,8 @@ def test_envs_json_is_the_same_data():
         "maximize",
     ]
     assert {"toy", "toy3", "hopper"} <= {e["name"] for e in data}
+    pooled = {e["name"] for e in data if e["envpool"]}
+    assert {"ant", "halfcheetah", "swimmer", "humanoid"} == pooled
 
 
 def test_python_dash_m_works():

@@ -20,6 +20,8 @@ def presets_table(presets: list[EnvPreset]) -> Table:
     for p in presets:
         objs = "\n".join(f"{o.name}, {o.short}: {o.phrase} ({o.direction})" for o in p.objectives)
         sim = p.gym_id if p.source != "toy" else "toy (closed-form CCS)"
+        if p.envpool is not None:
+            sim += "\n(also in EnvPool)"
         table.add_row(p.name, sim, objs)
     table.caption = f"Also: {MO_PREFIX}<id> for any MO-Gymnasium env (needs the 'mo' extra)."
     return table
@@ -39,6 +41,7 @@ def envs(
                     "description": p.description,
                     "source": p.source,
                     "gym_id": p.gym_id,
+                    "envpool": p.envpool is not None,
                     "activity": p.vocabulary.activity,
                     "objectives": [o.model_dump() for o in p.objectives],
                 }
