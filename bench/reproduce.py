@@ -30,6 +30,12 @@ METHODS = {
 RESULTS = Path(__file__).parent / "results" / "reproduce.json"
 
 
+def run_id_in(log: Path) -> str | None:
+    """The run id that `v2f train` prints ("run <id> (...)"); warnings may come first."""
+    lines = log.read_text().splitlines() if log.exists() else []
+    return next((line.split()[1] for line in lines if line.startswith("run ")), None)
+
+
 def run_one(label: str, seed: int, args: argparse.Namespace, log_dir: Path) -> dict:
     cmd = [sys.executable, "-m", "v2f_cli", "train", "ant", *METHODS[label]]
     cmd += ["--steps", str(args.steps), "--seed", str(seed), "--runs-dir", str(args.runs_dir)]
@@ -39,8 +45,7 @@ def run_one(label: str, seed: int, args: argparse.Namespace, log_dir: Path) -> d
     start = time.time()
     with open(log, "w") as out:
         rc = subprocess.call(cmd, stdout=out, stderr=subprocess.STDOUT)
-    first = log.read_text().splitlines()[0] if log.exists() else ""
-    run_id = first.split()[1] if first.startswith("run ") else None
+    run_id = run_id_in(log)
     return {
         "label": label,
         "seed": seed,

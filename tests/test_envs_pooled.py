@@ -132,6 +132,17 @@ def test_auto_takes_envpool_where_a_preset_has_it_and_sync_elsewhere():
         resolve_engine("envpool", get_preset("toy"))
 
 
+def test_without_envpool_auto_falls_back_and_envpool_says_how_to_install(monkeypatch):
+    from v2f_cli.envs import pooled
+    from v2f_cli.envs.engine import resolve_engine
+    from v2f_cli.errors import UserError
+
+    monkeypatch.setattr(pooled, "envpool_installed", lambda: False)
+    assert resolve_engine("auto", get_preset("ant")) == "sync"
+    with pytest.raises(UserError, match=r"pip install 'v2f\[fast\]'"):
+        resolve_engine("envpool", get_preset("ant"))
+
+
 def test_a_pooled_run_is_reproducible_and_resumes_to_the_end(tmp_path):
     from learner_helpers import log_without_timing, train
 

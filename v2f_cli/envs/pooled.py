@@ -59,8 +59,8 @@ class EnvPoolVectorEnv:
             raise ValueError(f"preset {preset.name!r}: envpool.info_keys must match info_keys")
         self.obs_dim = self.spec.obs_dim or int(np.prod(space.shape))
         self.single_observation_space = gym.spaces.Box(
-            space.low.reshape(-1)[: self.obs_dim],
-            space.high.reshape(-1)[: self.obs_dim],
+            space.low.reshape(-1)[: self.obs_dim].astype(np.float32),
+            space.high.reshape(-1)[: self.obs_dim].astype(np.float32),
             dtype=np.float32,
         )
         self.single_action_space = self._pool.action_space
