@@ -91,7 +91,15 @@ def ccs_figure(data: dict, path: Path) -> Path:
         ax = fig.add_subplot(grid[1, c])
         ax.scatter(raw[:, i], raw[:, j], color="tab:blue", label="S (CCS members)")
         for k, m in enumerate(members):
-            ax.annotate(m["snapshot"], (raw[k, i], raw[k, j]), fontsize=7, alpha=0.7)
+            # Offset, so that the marker does not hide the label's first letters.
+            ax.annotate(
+                m["snapshot"],
+                (raw[k, i], raw[k, j]),
+                xytext=(4, 3),
+                textcoords="offset points",
+                fontsize=7,
+                alpha=0.7,
+            )
         if chosen:
             k = chosen[0]
             ax.scatter(
