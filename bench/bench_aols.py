@@ -69,6 +69,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description="AOLS cost per segment")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--iteration-seconds", type=float, default=None)
+    parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     it_s, source = iteration_seconds(args.iteration_seconds)
     rows = []
@@ -88,9 +89,9 @@ def main(argv: list[str] | None = None) -> dict:
                          "share_of_iteration": share})  # fmt: skip
             print(f"{n_obj:>3} {len(aols.members):>5} {ms:>10.1f} {100 * share:>23.2f}%")
     results = {"iteration_seconds": it_s, "iteration_seconds_source": source, "rows": rows}
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"(one iteration = {it_s:.2f} s, from {source}); wrote {RESULTS}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"(one iteration = {it_s:.2f} s, from {source}); wrote {args.out}")
     return results
 
 

@@ -8,6 +8,7 @@ Run ``python -m bench.bench_ccs``; results go to bench/results/ccs.json.
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import time
@@ -87,7 +88,10 @@ def bench_prune(repeats: int = 3) -> list[dict]:
     return rows
 
 
-def main() -> dict:
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description="CCS engine timings")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    out = parser.parse_args(argv).out
     results = {
         "machine": {
             "python": platform.python_version(),
@@ -113,9 +117,9 @@ def main() -> dict:
     print(f"{'I':>3} {'n':>5} {'median ms':>10}")
     for r in results["prune"]:
         print(f"{r['n_objectives']:>3} {r['n_points']:>5} {r['median_ms']:>10.2f}")
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"\nwrote {RESULTS}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"\nwrote {out}")
     return results
 
 

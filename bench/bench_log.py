@@ -103,6 +103,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description="run log write cost")
     parser.add_argument("--iterations", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=20, help="episodes ending per iteration")
+    parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     batches = [records_for(i, args.episodes) for i in range(args.iterations)]
     with tempfile.TemporaryDirectory() as tmp:
@@ -131,8 +132,8 @@ def main(argv: list[str] | None = None) -> dict:
         f"({100 * results['share_of_iteration']:.3f}% of a {it_s:.1f} s iteration), "
         f"{results['bytes_per_1m_steps'] / 1e6:.2f} MB per 1M steps"
     )
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2) + "\n")
     return results
 
 

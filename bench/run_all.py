@@ -1,12 +1,15 @@
 """`make bench`: every benchmark, each writing JSON into bench/results/.
 
-Pass --quick for a smoke run (small sizes); the figures in docs/BENCHMARKS.md
-come from the full run on an otherwise idle machine.
+Pass --quick for a smoke run (small sizes, results to a temporary folder so the
+committed ones stay); the figures in docs/BENCHMARKS.md come from the full run
+on an otherwise idle machine.
 """
 
 from __future__ import annotations
 
 import sys
+import tempfile
+from pathlib import Path
 
 from bench import bench_aols, bench_ccs, bench_log
 
@@ -16,18 +19,25 @@ def main(argv: list[str] | None = None) -> None:
     quick = "--quick" in argv
     from bench import bench_iteration, bench_throughput
 
+    out = Path(tempfile.mkdtemp(prefix="v2f-bench-quick-")) if quick else None
+
+    def to(name: str) -> list[str]:
+        return ["--out", str(out / name)] if quick else []
+
     print("== throughput: v2f against Stable-Baselines3 and the raw stepping ceiling ==")
-    bench_throughput.main(
-        ["--iterations", "1", "--reps", "1", "--num-steps", "256"] if quick else []
-    )
+    small = ["--iterations", "1", "--reps", "1", "--num-steps", "256"]
+    bench_throughput.main((small if quick else []) + to("throughput.json"))
     print("\n== one iteration, per engine: stepping, rollout, update ==")
-    bench_iteration.main(["--num-steps", "256", "--reps", "1"] if quick else [])
+    small = ["--num-steps", "256", "--reps", "1"]
+    bench_iteration.main((small if quick else []) + to("iteration.json"))
     print("\n== CCS engine ==")
-    bench_ccs.main()
+    bench_ccs.main(to("ccs.json"))
     print("\n== AOLS per segment ==")
-    bench_aols.main(["--repeats", "1"] if quick else [])
+    bench_aols.main((["--repeats", "1"] if quick else []) + to("aols.json"))
     print("\n== run log ==")
-    bench_log.main(["--iterations", "30"] if quick else [])
+    bench_log.main((["--iterations", "30"] if quick else []) + to("log.json"))
+    if quick:
+        print(f"\nquick results in {out}")
 
 
 if __name__ == "__main__":

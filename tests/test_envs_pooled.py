@@ -88,6 +88,7 @@ def test_a_seed_fixes_every_transition_and_copies_differ():
     assert np.array_equal(a, b)
     assert not np.allclose(a, c)
     assert not np.allclose(a[0, 0], a[0, 1])
+    assert np.array_equal(trace(3 + 2**31)[0], a[0]), "seeds wrap into EnvPool's int32"
 
 
 def test_resume_state_restarts_fresh_seeded_episodes():

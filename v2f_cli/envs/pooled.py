@@ -80,7 +80,7 @@ class EnvPoolVectorEnv:
             num_envs=self.num_envs,
             batch_size=self.num_envs,
             num_threads=self.threads,
-            seed=seed,
+            seed=seed % 2**31,  # EnvPool takes int32 seeds (copy i gets seed + i)
             **kwargs,
         )
 
