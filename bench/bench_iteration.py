@@ -120,7 +120,9 @@ def measure(engine: str, args) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     results = {}
-    for engine in args.engines.split(","):
+    from bench.bench_throughput import engine_available
+
+    for engine in [e for e in args.engines.split(",") if engine_available(e)]:
         r = measure(engine, args)
         results[engine] = r
         s = r["seconds"]

@@ -77,6 +77,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 # ---- v2f ---------------------------------------------------------------------------------
 
 
+def engine_available(engine: str) -> bool:
+    """False, with a note, for the envpool engine where it cannot run (no fast extra)."""
+    from v2f_cli.envs.pooled import envpool_mismatch
+
+    problem = envpool_mismatch() if engine == "envpool" else None
+    if problem is not None:
+        print(f"skipping the envpool engine: {problem}")
+    return problem is None
+
+
 def run_v2f(args, engine: str, threads: int) -> dict:
     from v2f_cli.config import build_config
     from v2f_cli.learn.records import TOPIC_UPDATE
@@ -251,6 +261,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     variants = [tuple(v.split(":")) for v in args.variants.split(",") if v]
     variants = [(engine, int(threads)) for engine, threads in variants]
+    variants = [v for v in variants if engine_available(v[0])]
     nproc = os.cpu_count() or 1
     load_start = os.getloadavg()
     if load_start[0] > 0.5:

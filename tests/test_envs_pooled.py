@@ -73,6 +73,19 @@ def test_finished_copies_reset_in_the_same_step_without_a_dummy_transition():
     assert lengths == [5] * 6
 
 
+def test_failing_on_the_last_allowed_step_is_terminated_and_truncated_as_in_gymnasium():
+    """A noiseless Humanoid with zero actions falls on step 40; let the limit be 40."""
+    preset = noiseless(get_preset("humanoid"), max_episode_steps=40)
+    pooled, reference = EnvPoolVectorEnv(preset, 1, threads=1), VectorRewardEnv(preset, 1)
+    pooled.reset(seed=0), reference.reset(seed=0)
+    zero = np.zeros((1, *reference.single_action_space.shape), np.float32)
+    for _ in range(40):
+        a, b = pooled.step(zero), reference.step(zero)
+        assert (a.terminated, a.truncated) == (b.terminated, b.truncated)
+    assert b.terminated[0] and b.truncated[0], "the case this test is about"
+    assert [e.terminated for e in a.episodes] == [e.terminated for e in b.episodes] == [True]
+
+
 def test_a_seed_fixes_every_transition_and_copies_differ():
     preset = get_preset("ant")
 
@@ -144,6 +157,18 @@ def test_without_envpool_auto_falls_back_and_envpool_says_how_to_install(monkeyp
         resolve_engine("envpool", get_preset("ant"))
 
 
+def test_envpool_with_other_mujoco_bindings_is_refused_and_auto_avoids_it(monkeypatch):
+    from v2f_cli.envs import pooled
+    from v2f_cli.envs.engine import resolve_engine
+    from v2f_cli.errors import UserError
+
+    assert pooled.envpool_mismatch() is None, "the fast extra installs a checked pair"
+    monkeypatch.setattr(pooled, "ENVPOOL_MUJOCO", {k: "9.9.9" for k in pooled.ENVPOOL_MUJOCO})
+    assert resolve_engine("auto", get_preset("ant")) == "sync"
+    with pytest.raises(UserError, match="dynamics would differ"):
+        resolve_engine("envpool", get_preset("ant"))
+
+
 def test_a_pooled_run_is_reproducible_and_resumes_to_the_end(tmp_path):
     from learner_helpers import log_without_timing, train
 
@@ -163,3 +188,21 @@ def test_a_pooled_run_is_reproducible_and_resumes_to_the_end(tmp_path):
     assert run_training(cut, resumed, None, StopFlag(), resumed=True).status == "finished"
     steps = [d["step"] for topic, d in log_without_timing(cut.log_path) if topic == "/train/update"]
     assert steps == [d["step"] for topic, d in log_a if topic == "/train/update"]
+
+
+def test_a_record_without_an_engine_resumes_on_sync_not_auto(tmp_path):
+    """Runs recorded before the engine setting existed were stepped by sync."""
+    import json
+
+    from learner_helpers import train
+
+    from v2f_cli.learn.session import StopFlag, reopen_run, run_training
+
+    cut, _, result = train(ANT_TINY | {"engine": "sync"}, tmp_path, stop_after=2)
+    assert result.status == "interrupted"
+    record = json.loads(cut.record_path.read_text())
+    del record["config"]["engine"]
+    cut.record_path.write_text(json.dumps(record))
+    trainer = reopen_run(cut)
+    assert trainer.cfg.engine == "sync"
+    assert run_training(cut, trainer, None, StopFlag(), resumed=True).status == "finished"

@@ -6,7 +6,7 @@ each other's checkpoints. ``envpool`` steps the same dynamics (checked step by
 step against Gymnasium) with its own reset-noise stream, so its runs are
 reproducible among themselves but not transition for transition equal to the
 other two. ``auto`` (the default) takes envpool where the preset has it and
-the package is installed, else sync.
+the installed EnvPool and mujoco are a checked pair, else sync.
 """
 
 from __future__ import annotations
@@ -22,17 +22,18 @@ Engine = Literal["auto", "sync", "subproc", "envpool"]
 
 def resolve_engine(engine: str, preset: EnvPreset) -> str:
     """The concrete engine for ``engine`` on ``preset``; a UserError if it cannot run."""
-    from v2f_cli.envs.pooled import INSTALL_HINT, envpool_installed
+    from v2f_cli.envs.pooled import envpool_mismatch
 
     if engine == "auto":
-        return "envpool" if preset.envpool is not None and envpool_installed() else "sync"
+        return "envpool" if preset.envpool is not None and envpool_mismatch() is None else "sync"
     if engine == "envpool":
         if preset.envpool is None:
             raise UserError(
                 f"env '{preset.name}' has no EnvPool version; use --engine sync or subproc"
             )
-        if not envpool_installed():
-            raise UserError(f"the envpool engine needs EnvPool; {INSTALL_HINT}")
+        problem = envpool_mismatch()
+        if problem is not None:
+            raise UserError(problem)
     return engine
 
 

@@ -7,11 +7,15 @@ EnvPool's task; the dynamics are the same as Gymnasium's when both link the
 same MuJoCo version (the ``fast`` extra pins it, ``tests/test_envs_pooled.py``
 checks it step by step).
 
-Two things EnvPool does differently are undone here:
+Three things EnvPool does differently are undone here:
 
 * It resets a finished copy on the *next* step (a dummy transition). We reset
   the finished copies by id in the same step, so the learner sees the real
   last transition, the true final observation and the next first observation.
+* It says "truncated" and not "terminated" for a copy that fails on its last
+  allowed step. v2f keeps the time limit itself (EnvPool's is set out of
+  reach), so termination and truncation come out as Gymnasium's TimeLimit
+  gives them.
 * It keeps the contact forces in Ant's observation whenever the contact cost
   is in the reward; ``obs_dim`` keeps the leading entries (Gymnasium's layout
   puts the forces last), so the observation matches the preset's Gymnasium one.
@@ -32,10 +36,35 @@ from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.vector import EpisodeTracker, StepResult
 
 INSTALL_HINT = "install the 'fast' extra: pip install 'v2f[fast]'"
+#: Far beyond any preset's limit, so that EnvPool itself never truncates.
+NO_TIME_LIMIT = 2**30
+
+
+#: EnvPool releases and the MuJoCo each links; the dynamics equal Gymnasium's only
+#: when the mujoco bindings are that version (checked for these pairs).
+ENVPOOL_MUJOCO = {"1.2.5": "3.6.0"}
 
 
 def envpool_installed() -> bool:
     return importlib.util.find_spec("envpool") is not None
+
+
+def envpool_mismatch() -> str | None:
+    """Why the installed EnvPool cannot stand in for Gymnasium here, or None if it can."""
+    from importlib.metadata import version
+
+    if not envpool_installed():
+        return f"the envpool engine needs EnvPool; {INSTALL_HINT}"
+    pool, bindings = version("envpool"), version("mujoco")
+    wanted = ENVPOOL_MUJOCO.get(pool)
+    if wanted is None:
+        return f"EnvPool {pool} is not one v2f has checked against Gymnasium; {INSTALL_HINT}"
+    if bindings != wanted:
+        return (
+            f"EnvPool {pool} simulates with MuJoCo {wanted} but the mujoco package is "
+            f"{bindings}, so its dynamics would differ from Gymnasium's; {INSTALL_HINT}"
+        )
+    return None
 
 
 class EnvPoolVectorEnv:
@@ -50,6 +79,9 @@ class EnvPoolVectorEnv:
         self.threads = max(1, min(threads, num_envs))
         self.n_objectives = preset.n_objectives
         self.tracker = EpisodeTracker(num_envs, self.n_objectives)
+        self.time_limit = int(
+            preset.kwargs.get("max_episode_steps") or gym.spec(preset.gym_id).max_episode_steps
+        )
         self.steps = 0  # vector steps taken since the last seeded reset
         self._seed = 0
         self._pool = self._make(self._seed)
@@ -71,8 +103,9 @@ class EnvPoolVectorEnv:
         import envpool
 
         kwargs = dict(self.spec.kwargs)
-        if "max_episode_steps" in self.preset.kwargs:
-            kwargs["max_episode_steps"] = self.preset.kwargs["max_episode_steps"]
+        # The time limit is ours (see step): EnvPool reports a copy that fails on its
+        # last allowed step as truncated only, where Gymnasium says terminated too.
+        kwargs["max_episode_steps"] = NO_TIME_LIMIT
         # batch_size == num_envs: every step returns every copy, in id order.
         return envpool.make(
             self.spec.task_id,
@@ -103,7 +136,7 @@ class EnvPoolVectorEnv:
     def step(self, actions: np.ndarray) -> StepResult:
         if self._needs_reset:
             raise RuntimeError("reset() the EnvPoolVectorEnv before stepping it")
-        obs, reward, terminated, truncated, info = self._pool.step(
+        obs, reward, terminated, _, info = self._pool.step(
             np.asarray(actions, dtype=self.single_action_space.dtype)
         )
         order = info["env_id"]
@@ -112,7 +145,8 @@ class EnvPoolVectorEnv:
         rewards = np.stack([np.asarray(info[k], np.float64) for k in self.info_keys], 1)
         scalar = np.asarray(reward, np.float64)
         terminated = np.asarray(terminated, bool)
-        truncated = np.asarray(truncated, bool)
+        # Gymnasium's TimeLimit: truncated at the limit, whether or not it also terminated.
+        truncated = self.tracker.length + 1 >= self.time_limit
         final_obs = self._keep(obs).astype(np.float32, copy=True)
         self._obs[:] = final_obs
         done = np.flatnonzero(terminated | truncated)

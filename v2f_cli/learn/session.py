@@ -130,12 +130,18 @@ def reopen_run(folder: RunFolder) -> Trainer:
         raise UserError(f"run {record.id} is still running (pid {record.pid})")
     if not folder.last_checkpoint.is_file():
         raise UserError(f"run {record.id} has no checkpoint to resume from")
+    # Records from before the engine setting existed were stepped by the sync engine.
+    config = {"engine": "sync"} | record.config
     try:
-        cfg = TrainConfig.model_validate(record.config)
+        cfg = TrainConfig.model_validate(config)
     except Exception as err:
         raise UserError(f"run {record.id} has a config this v2f cannot read: {err}") from None
     trainer = Trainer(cfg, get_preset(cfg.env), folder)
-    trainer.restore()
+    try:
+        trainer.restore()
+    except ValueError as err:
+        trainer.close()
+        raise UserError(f"run {record.id} cannot be resumed from its checkpoint: {err}") from None
     return trainer
 
 
