@@ -48,6 +48,13 @@ def copy_runs(tmp_path_factory, dest: Path) -> tuple[Path, str, str]:
     return dest, ids["ccs"], ids["ppo"]
 
 
+def cli_json(*args: str):
+    """The parsed ``--format json`` output of a v2f command that must succeed."""
+    result = runner.invoke(app, [*args, "--format", "json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
 def one_error_line(result) -> str:
     """The single ``error: ...`` line of a user mistake (exit 2, no traceback)."""
     assert result.exit_code == 2, result.output

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from outputs_runs import copy_runs, one_error_line
+from outputs_runs import one_error_line
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
@@ -14,11 +14,6 @@ from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM
 from v2f_cli.registry.mcap_log import read_log
 
 runner = CliRunner()
-
-
-@pytest.fixture
-def runs(tmp_path_factory, isolated_runs_dir):
-    return copy_runs(tmp_path_factory, isolated_runs_dir)
 
 
 def test_json_is_the_log_and_the_record(runs):

@@ -9,18 +9,12 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import pytest
-from outputs_runs import copy_runs, one_error_line
+from outputs_runs import one_error_line
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
 
 runner = CliRunner()
-
-
-@pytest.fixture
-def runs(tmp_path_factory, isolated_runs_dir):
-    return copy_runs(tmp_path_factory, isolated_runs_dir)
 
 
 def compare(*args, fmt="json"):

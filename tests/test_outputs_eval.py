@@ -8,7 +8,7 @@ import socket
 
 import numpy as np
 import pytest
-from outputs_runs import copy_runs, one_error_line
+from outputs_runs import cli_json, one_error_line
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
@@ -19,15 +19,8 @@ from v2f_cli.registry.runs import RunFolder
 runner = CliRunner()
 
 
-@pytest.fixture
-def runs(tmp_path_factory, isolated_runs_dir):
-    return copy_runs(tmp_path_factory, isolated_runs_dir)
-
-
 def eval_json(*args):
-    result = runner.invoke(app, ["eval", *args, "--format", "json"])
-    assert result.exit_code == 0, result.output
-    return json.loads(result.stdout)
+    return cli_json("eval", *args)
 
 
 def test_eval_selected_is_cached_and_logged(runs):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from outputs_runs import copy_runs, one_error_line
+from outputs_runs import cli_json, one_error_line
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
@@ -17,15 +17,8 @@ runner = CliRunner()
 MOVE = re.compile(r"(R\d) to (-?\d+\.\d+) \(([+-]\d+\.\d+)\)")
 
 
-@pytest.fixture
-def runs(tmp_path_factory, isolated_runs_dir):
-    return copy_runs(tmp_path_factory, isolated_runs_dir)
-
-
 def explain_json(*args):
-    result = runner.invoke(app, ["explain", *args, "--format", "json"])
-    assert result.exit_code == 0, result.output
-    return json.loads(result.stdout)
+    return cli_json("explain", *args)
 
 
 def check_truth(root, run, data):

@@ -63,13 +63,10 @@ def ccs_table(result: dict, points: np.ndarray) -> Table:
 
 def corners_table(result: dict) -> Table:
     """The corner weights of V*_CCS with the value reached at each."""
-    table = Table(title="Corner weights")
-    for name in result["objectives"]:
-        table.add_column(escape(f"w({name})"), justify="right")
-    table.add_column("V*(w)", justify="right")
-    for w, c in zip(result["corner_weights"], result["values_at_corners"], strict=True):
-        table.add_row(*(f"{x:.4f}" for x in w), f"{c:.6g}")
-    return table
+    values = [f"{c:.6g}" for c in result["values_at_corners"]]
+    return ccs_report.corner_weights_table(
+        "Corner weights", result["objectives"], result["corner_weights"], {"V*(w)": values}
+    )
 
 
 @user_errors

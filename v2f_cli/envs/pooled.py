@@ -97,6 +97,7 @@ class EnvPoolVectorEnv:
         )
         self.single_action_space = self._pool.action_space
         self._obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
+        self._ids = np.arange(num_envs)
         self._needs_reset = True
 
     def _make(self, seed: int):
@@ -139,8 +140,7 @@ class EnvPoolVectorEnv:
         obs, reward, terminated, _, info = self._pool.step(
             np.asarray(actions, dtype=self.single_action_space.dtype)
         )
-        order = info["env_id"]
-        if not np.array_equal(order, np.arange(self.num_envs)):
+        if not np.array_equal(info["env_id"], self._ids):
             raise RuntimeError("EnvPool returned the copies out of order")
         rewards = np.stack([np.asarray(info[k], np.float64) for k in self.info_keys], 1)
         scalar = np.asarray(reward, np.float64)

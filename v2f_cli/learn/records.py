@@ -25,6 +25,16 @@ UPDATE_STATS = (
     "explained_variance",
     "grad_norm",
 )
+#: The AOLS summary fields a CcsRecord carries, as AOLS.summary() names them.
+CCS_SUMMARY = (
+    "members",
+    "corner_weights",
+    "improvements",
+    "marginal_weight",
+    "delta_max",
+    "delta_r",
+    "converged",
+)
 
 
 class UpdateRecord(Record):

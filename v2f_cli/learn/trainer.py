@@ -307,13 +307,7 @@ class Trainer:
                 measured_raw=raw.tolist(),
                 entered=entered,
                 snapshot=snapshot if entered else None,
-                members=s["members"],
-                corner_weights=s["corner_weights"],
-                improvements=s["improvements"],
-                marginal_weight=s["marginal_weight"],
-                delta_max=s["delta_max"],
-                delta_r=s["delta_r"],
-                converged=s["converged"],
+                **{name: s[name] for name in rec.CCS_SUMMARY},
             ),
         )
 

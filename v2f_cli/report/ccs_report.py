@@ -135,18 +135,34 @@ def members_table(data: dict) -> Table:
     return table
 
 
+def corner_weights_table(
+    title: str, names: list[str], weights: list, extra: dict[str, list[str]]
+) -> Table:
+    """One row per corner weight: its components, then the ``extra`` columns (cells)."""
+    if any(len(cells) != len(weights) for cells in extra.values()):
+        raise ValueError("every extra column needs one cell per corner weight")
+    table = Table(title=title)
+    for name in names:
+        table.add_column(escape(f"w({name})"), justify="right")
+    for header in extra:
+        table.add_column(header, justify="right")
+    for k, w in enumerate(weights):
+        table.add_row(*(f"{x:.4f}" for x in w), *(cells[k] for cells in extra.values()))
+    return table
+
+
 def corners_table(data: dict) -> Table:
     """Corner weights of V*_S with AOLS's improvement at each; the marginal one marked."""
-    table = Table(title="Corner weights (normalised objectives)")
-    for short in data["shorts"]:
-        table.add_column(escape(f"w({short})"), justify="right")
-    table.add_column("improvement", justify="right")
-    table.add_column("")
     mw = data["marginal_weight"]
-    for w, imp in zip(data["corner_weights"], data["improvements"], strict=True):
-        mark = "marginal" if mw is not None and np.allclose(w, mw) else ""
-        table.add_row(*(f"{x:.4f}" for x in w), _num(imp, 5), mark)
-    return table
+    weights = data["corner_weights"]
+    marks = ["marginal" if mw is not None and np.allclose(w, mw) else "" for w in weights]
+    improvements = [_num(x, 5) for x in data["improvements"]]
+    return corner_weights_table(
+        "Corner weights (normalised objectives)",
+        data["shorts"],
+        weights,
+        {"improvement": improvements, "": marks},
+    )
 
 
 def history_table(data: dict) -> Table:
