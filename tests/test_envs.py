@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from v2f_cli.envs import VectorRewardEnv, get_preset
-from v2f_cli.envs.presets import EnvPreset, all_presets
+from v2f_cli.envs.presets import EnvPreset, all_presets, get_preset
 from v2f_cli.envs.toy import toy_optimal_value, toy_targets, toy_value_vector
+from v2f_cli.envs.vector import VectorRewardEnv
 from v2f_cli.errors import UserError
 
 GYM_PRESETS = [name for name, p in all_presets().items() if p.source == "gymnasium"]

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from v2f_cli.envs import get_preset
-from v2f_cli.envs.presets import EnvPreset, all_presets
+from v2f_cli.envs.presets import EnvPreset, all_presets, get_preset
 from v2f_cli.envs.vector import VectorRewardEnv
 
 pytest.importorskip("envpool", reason="the envpool engine needs the 'fast' extra")

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from learner_helpers import TINY, log_without_timing, train
 
-from v2f_cli.envs import VectorRewardEnv, get_preset
 from v2f_cli.envs.engine import make_vector_env
+from v2f_cli.envs.presets import get_preset
 from v2f_cli.envs.subproc import ShardedVectorEnv, split_shards
+from v2f_cli.envs.vector import VectorRewardEnv
 from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 
 FIELDS = ["obs", "rewards", "scalar_rewards", "terminated", "truncated", "final_obs"]
@@ -158,7 +159,7 @@ def test_workers_exit_when_the_parent_dies():
     script = textwrap.dedent(
         """
         import os, signal
-        from v2f_cli.envs import get_preset
+        from v2f_cli.envs.presets import get_preset
         from v2f_cli.envs.subproc import ShardedVectorEnv
         env = ShardedVectorEnv(get_preset("toy"), 2, workers=2)
         env.reset(seed=0)

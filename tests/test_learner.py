@@ -124,8 +124,8 @@ def test_divergence_marks_the_run_failed_and_keeps_the_checkpoint(isolated_runs_
 
 
 def test_truncated_steps_bootstrap_from_the_true_final_observation():
-    from v2f_cli.envs import VectorRewardEnv, get_preset
-    from v2f_cli.envs.presets import EnvPreset
+    from v2f_cli.envs.presets import EnvPreset, get_preset
+    from v2f_cli.envs.vector import VectorRewardEnv
     from v2f_cli.learn.networks import ActorCritic
     from v2f_cli.learn.normalize import ObsNormalizer
     from v2f_cli.learn.rollout import RolloutCollector
@@ -159,7 +159,8 @@ def test_truncated_steps_bootstrap_from_the_true_final_observation():
 
 def test_rollout_stores_the_policys_own_logprobs_and_values():
     """The batched after-the-fact pass gives what a per-step evaluation would."""
-    from v2f_cli.envs import VectorRewardEnv, get_preset
+    from v2f_cli.envs.presets import get_preset
+    from v2f_cli.envs.vector import VectorRewardEnv
     from v2f_cli.learn.networks import ActorCritic
     from v2f_cli.learn.normalize import ObsNormalizer
     from v2f_cli.learn.rollout import RolloutCollector
@@ -180,7 +181,7 @@ def test_rollout_stores_the_policys_own_logprobs_and_values():
 
 
 def test_selection_replays_each_member_on_held_out_seeds(isolated_runs_dir):
-    from v2f_cli.envs import get_preset
+    from v2f_cli.envs.presets import get_preset
     from v2f_cli.learn.evaluate import run_episodes
     from v2f_cli.learn.selection import SELECTION_SEED
 

@@ -9,10 +9,10 @@ import pydantic
 import pytest
 import torch
 
+from v2f_cli.config import PPOConfig
 from v2f_cli.learn.networks import ActorCritic
 from v2f_cli.learn.ppo import (
     NonFiniteError,
-    PPOConfig,
     RolloutBatch,
     explained_variance,
     make_optimizer,

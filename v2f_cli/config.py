@@ -14,7 +14,56 @@ import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from v2f_cli.errors import UserError
-from v2f_cli.learn.ppo import PPOConfig
+
+
+class PPOConfig(BaseModel):
+    """Settings of the PPO update (and the GAE constants the rollout uses)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    clip: float = Field(0.2, gt=0, description="PPO clip range epsilon for the probability ratio.")
+    lr: float = Field(3e-4, gt=0, description="Adam learning rate.")
+    adam_eps: float = Field(
+        1e-5, gt=0, description="Adam epsilon (1e-5 as in the PPO reference implementations)."
+    )
+    gamma: float = Field(0.99, ge=0, le=1, description="Discount factor for GAE and returns.")
+    gae_lambda: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
+    epochs: int = Field(10, ge=1, description="Passes over the rollout per update.")
+    num_minibatches: int = Field(
+        32,
+        ge=1,
+        description="Minibatches per epoch; 32 of a 16384-sample rollout are 512 samples each.",
+    )
+    ent_coef: float = Field(0.0, ge=0, description="Entropy bonus coefficient.")
+    vf_coef: float = Field(
+        0.5, ge=0, description="Coefficient of the summed per-objective value losses."
+    )
+    max_grad_norm: float | None = Field(
+        0.5, gt=0, description="Clip the gradient norm to this; None disables clipping."
+    )
+    grad_clip: Literal["joint", "separate"] = Field(
+        "joint",
+        description=(
+            "'joint' clips the norm of all gradients together (standard PPO); 'separate' "
+            "clips the actor's and the critics' gradients each on its own, so large value "
+            "losses cannot shrink the policy step."
+        ),
+    )
+    norm_adv: bool = Field(
+        True, description="Normalise the scalarized advantages per minibatch (mean 0, std 1)."
+    )
+    target_kl: float | None = Field(
+        None,
+        gt=0,
+        description=(
+            "Stop the update early, before the optimizer step, once a minibatch's approx KL "
+            "exceeds this; None never stops."
+        ),
+    )
+    clip_vloss: bool = Field(
+        False, description="Clip each value prediction to +-clip around its rollout value."
+    )
+
 
 Algo = Literal["ppo-ccs", "ppo"]
 WeightMode = Literal["marginal", "corner", "fixed"]

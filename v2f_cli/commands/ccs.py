@@ -22,11 +22,12 @@ from v2f_cli.ccs.corners import corner_weights
 from v2f_cli.ccs.metrics import hypervolume
 from v2f_cli.ccs.points_io import default_reference, load_points, parse_ref
 from v2f_cli.ccs.prune import ccs_indices
+from v2f_cli.commands.console import print_json, stdout_console
+from v2f_cli.commands.errors import fail, user_errors
 from v2f_cli.commands.options import RUNS_DIR
-from v2f_cli.errors import UserError, fail, user_errors
+from v2f_cli.errors import UserError
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
 from v2f_cli.report import ccs_report
-from v2f_cli.report.console import print_json, stdout_console
 
 
 class OutputFormat(str, Enum):

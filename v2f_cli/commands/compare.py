@@ -8,13 +8,15 @@ from typing import Literal
 
 import typer
 
+from v2f_cli.commands.console import stdout_console
+from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.eval import EPISODES, SEED
 from v2f_cli.commands.options import RUNS_DIR
-from v2f_cli.errors import user_errors
+from v2f_cli.commands.progress import episode_bar
+from v2f_cli.learn.evaluate import evaluate_policies
+from v2f_cli.registry.eval_cache import resolve_policy
 from v2f_cli.registry.runs import resolve_runs_dir
 from v2f_cli.report import compare_table as ct
-from v2f_cli.report.console import stdout_console
-from v2f_cli.report.eval_cache import evaluate_policies, resolve_policy
 
 
 @user_errors
@@ -40,7 +42,8 @@ def compare(
     evals = []
     for folder, record in picked:
         policy = resolve_policy(folder, record, "selected")
-        done = evaluate_policies(folder, record, [policy], episodes, seed)[policy]
+        with episode_bar(f"evaluating {record.id}") as on_episode:
+            done = evaluate_policies(folder, record, [policy], episodes, seed, on_episode)[policy]
         evals.append(ct.RunEval(record, done.result, str(done.path)))
     data = ct.compare_data(evals)
     if format == "table":

@@ -7,9 +7,9 @@ from typing import Literal
 import typer
 from rich.table import Table
 
+from v2f_cli.commands.console import print_json, stdout_console
+from v2f_cli.commands.errors import user_errors
 from v2f_cli.envs.presets import MO_PREFIX, EnvPreset, all_presets
-from v2f_cli.errors import user_errors
-from v2f_cli.report.console import print_json, stdout_console
 
 
 def presets_table(presets: list[EnvPreset]) -> Table:

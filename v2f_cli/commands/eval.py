@@ -7,16 +7,14 @@ from typing import Literal
 
 import typer
 
+from v2f_cli.commands.console import print_json, stdout_console
+from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.options import RUNS_DIR
-from v2f_cli.errors import UserError, user_errors
+from v2f_cli.commands.progress import episode_bar
+from v2f_cli.errors import UserError
+from v2f_cli.learn.evaluate import evaluate_policies
+from v2f_cli.registry.eval_cache import ccs_snapshots, check_evaluable, resolve_policy
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
-from v2f_cli.report.console import print_json, stdout_console
-from v2f_cli.report.eval_cache import (
-    ccs_snapshots,
-    check_evaluable,
-    evaluate_policies,
-    resolve_policy,
-)
 from v2f_cli.report.eval_table import eval_json, eval_table
 
 EPISODES = typer.Option(10, "--episodes", help="Evaluation episodes per policy.", min=1)
@@ -57,7 +55,8 @@ def evaluate(
         names = [resolve_policy(folder, record, n) for n in names]
     else:
         names = [resolve_policy(folder, record, policy or "selected")]
-    results = evaluate_policies(folder, record, names, episodes, seed)
+    with episode_bar(f"evaluating {record.id}") as on_episode:
+        results = evaluate_policies(folder, record, names, episodes, seed, on_episode)
     evaluated = [results[n] for n in names]
     if format == "json":
         print_json(eval_json(record, evaluated))

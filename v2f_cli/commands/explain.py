@@ -2,19 +2,49 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
 import typer
 
+from v2f_cli.commands.console import print_json, stdout_console
+from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.eval import EPISODES, SEED
 from v2f_cli.commands.options import RUNS_DIR
-from v2f_cli.errors import user_errors
+from v2f_cli.commands.progress import episode_bar
+from v2f_cli.envs.presets import get_preset
+from v2f_cli.errors import UserError
+from v2f_cli.learn.evaluate import evaluate_policies
+from v2f_cli.registry.eval_cache import ccs_snapshots, check_evaluable, resolve_policy
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
-from v2f_cli.report.console import print_json, stdout_console
-from v2f_cli.report.explain_run import candidates_table, explain_run, parameters_table
+from v2f_cli.report.explain_run import candidates_table, explanation_data, parameters_table
 
 PER_OBJECTIVE = "comma-separated, one per objective (or one value for all)"
+
+
+def parse_per_objective(
+    text: str | None, option: str, shorts: list[str], integer: bool = False
+) -> list[float] | None:
+    """``"a,b,c"`` (one number per objective) or ``"a"`` (the same for every one)."""
+    if text is None:
+        return None
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = [int(p) if integer else float(p) for p in parts]
+    except ValueError:
+        kind = "whole numbers" if integer else "numbers"
+        raise UserError(f"{option} '{text}' is not a list of {kind}") from None
+    if len(values) == 1:
+        values = values * len(shorts)
+    if len(values) != len(shorts):
+        raise UserError(
+            f"{option} needs one value per objective ({', '.join(shorts)}) or a single value, "
+            f"got {len(parts)}"
+        )
+    if not all(math.isfinite(v) for v in values):
+        raise UserError(f"{option} must be finite, got '{text}'")
+    return values
 
 
 @user_errors
@@ -45,7 +75,19 @@ def explain(
 ) -> None:
     """Explain the selected policy against the run's evaluated CCS members (AV2f)."""
     folder = open_run(run, resolve_runs_dir(runs_dir))
-    data = explain_run(folder, folder.load(), episodes, seed, delta_v, max_v, max_count)
+    record = folder.load()
+    check_evaluable(record)
+    preset = get_preset(record.env)
+    shorts = preset.vocabulary.shorts
+    dv = parse_per_objective(delta_v, "--delta-v", shorts)
+    mv = parse_per_objective(max_v, "--max-v", shorts)
+    mc = parse_per_objective(max_count, "--max-count", shorts, integer=True)
+    chosen = resolve_policy(folder, record, "selected")
+    members = [resolve_policy(folder, record, s) for s in ccs_snapshots(record)]
+    ids = members if chosen in members else [*members, chosen]
+    with episode_bar(f"evaluating {record.id}") as on_episode:
+        evaluated = evaluate_policies(folder, record, ids, episodes, seed, on_episode)
+    data = explanation_data(record, preset, chosen, evaluated, episodes, seed, dv, mv, mc)
     if format == "json":
         print_json(data)
         return

@@ -8,11 +8,11 @@ from typing import Literal
 import typer
 from rich.table import Table
 
+from v2f_cli.commands.console import print_json, stdout_console
+from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.options import RUNS_DIR
-from v2f_cli.errors import user_errors
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import list_runs, open_run, resolve_runs_dir, shown_status
-from v2f_cli.report.console import print_json, stdout_console
 
 app = typer.Typer(help="List and inspect runs in the registry.", no_args_is_help=True)
 

@@ -11,9 +11,11 @@ from rich.live import Live
 from rich.progress_bar import ProgressBar
 from rich.table import Table
 
+from v2f_cli.commands.console import stdout_console
+from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.options import RUNS_DIR
 from v2f_cli.config import build_config, load_config_file
-from v2f_cli.errors import EXIT_INTERRUPTED, UserError, user_errors
+from v2f_cli.errors import EXIT_INTERRUPTED, UserError
 from v2f_cli.learn.session import (
     StopFlag,
     TrainingFailed,
@@ -23,7 +25,6 @@ from v2f_cli.learn.session import (
 )
 from v2f_cli.learn.trainer import Progress
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
-from v2f_cli.report.console import stdout_console
 
 
 def _fmt(values: list[float] | None, digits: int = 2) -> str:

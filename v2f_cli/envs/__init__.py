@@ -1,16 +1,5 @@
-"""Vector-reward environments: presets, vocabulary, the toy task and the stepper."""
+"""Vector-reward environments: presets, vocabulary, the toy task and the engines.
 
-from v2f_cli.envs.presets import EnvPreset, all_presets, get_preset
-from v2f_cli.envs.vector import Episode, StepResult, VectorRewardEnv
-from v2f_cli.envs.vocab import Objective, Vocabulary
-
-__all__ = [
-    "EnvPreset",
-    "Episode",
-    "Objective",
-    "StepResult",
-    "VectorRewardEnv",
-    "Vocabulary",
-    "all_presets",
-    "get_preset",
-]
+The package imports nothing on its own, so reading a preset does not load
+Gymnasium or MuJoCo (only the engines and :mod:`v2f_cli.envs.vector` do).
+"""

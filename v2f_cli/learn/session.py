@@ -16,11 +16,12 @@ from pathlib import Path
 
 from v2f_cli.config import TrainConfig
 from v2f_cli.envs.engine import resolve_engine
+from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
-from v2f_cli.learn.trainer import Progress, Trainer, TrainResult, preference_weights
+from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
 from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.runs import RunFolder, create_run, shown_status
 

@@ -20,6 +20,7 @@ import torch
 
 from v2f_cli.config import TrainConfig
 from v2f_cli.envs.engine import make_vector_env
+from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.vector import Episode
 from v2f_cli.errors import UserError
@@ -50,33 +51,6 @@ def estimate_scales(raw_rewards: torch.Tensor, done: torch.Tensor, gamma: float)
         scaler.scale(raw_rewards[k].numpy(), done[k].numpy(), update=True)
     std = np.asarray(scaler.std, dtype=float)
     return np.maximum(std, max(SCALE_FLOOR * std.max(), 1e-8))
-
-
-def preference_weights(preset: EnvPreset, prefer: str) -> np.ndarray:
-    """Weights on raw objective values: 'env' (the scalar reward = the plain sum),
-    an objective name, or comma-separated numbers."""
-    n = preset.n_objectives
-    if prefer == "env":
-        return np.ones(n)
-    if "," in prefer or _is_number(prefer):
-        try:
-            p = np.array([float(x) for x in prefer.split(",")])
-        except ValueError:
-            raise UserError(f"--prefer '{prefer}' is not a list of numbers") from None
-        if p.shape != (n,) or not np.all(np.isfinite(p)):
-            raise UserError(f"--prefer needs {n} finite numbers for {preset.name}, got '{prefer}'")
-        return p
-    p = np.zeros(n)
-    p[preset.objective_index(prefer)] = 1.0
-    return p
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 @dataclass

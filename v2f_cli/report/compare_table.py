@@ -22,9 +22,9 @@ from rich.markup import escape
 from rich.table import Table
 
 from v2f_cli.errors import UserError
+from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, list_runs, open_run, shown_status
-from v2f_cli.report.eval_cache import EvalResult
 
 ENV_RETURN = "env return"
 LENGTH = "episode length"

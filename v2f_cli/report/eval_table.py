@@ -5,8 +5,8 @@ from __future__ import annotations
 from rich.markup import escape
 from rich.table import Table
 
+from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.run_record import RunRecord
-from v2f_cli.report.eval_cache import Evaluated
 
 
 def pm(mean: float, std: float, digits: int = 2) -> str:

@@ -16,65 +16,31 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
-from v2f_cli.envs.presets import get_preset
+from v2f_cli.envs.preference import preference_weights
+from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 from v2f_cli.explain.alternatives import ExplainInputError
 from v2f_cli.explain.templates import explain
-from v2f_cli.learn.trainer import preference_weights
+from v2f_cli.registry.eval_cache import Evaluated, ccs_snapshots
 from v2f_cli.registry.run_record import RunRecord
-from v2f_cli.registry.runs import RunFolder
-from v2f_cli.report.eval_cache import (
-    ccs_snapshots,
-    check_evaluable,
-    evaluate_policies,
-    resolve_policy,
-)
 
 
-def parse_per_objective(
-    text: str | None, option: str, shorts: list[str], integer: bool = False
-) -> list[float] | None:
-    """``"a,b,c"`` (one number per objective) or ``"a"`` (the same for every one)."""
-    if text is None:
-        return None
-    parts = [p.strip() for p in text.split(",")]
-    try:
-        values = [int(p) if integer else float(p) for p in parts]
-    except ValueError:
-        kind = "whole numbers" if integer else "numbers"
-        raise UserError(f"{option} '{text}' is not a list of {kind}") from None
-    if len(values) == 1:
-        values = values * len(shorts)
-    if len(values) != len(shorts):
-        raise UserError(
-            f"{option} needs one value per objective ({', '.join(shorts)}) or a single value, "
-            f"got {len(parts)}"
-        )
-    if not all(np.isfinite(values)):
-        raise UserError(f"{option} must be finite, got '{text}'")
-    return values
-
-
-def explain_run(
-    folder: RunFolder,
+def explanation_data(
     record: RunRecord,
+    preset: EnvPreset,
+    chosen: str,
+    evaluated: dict[str, Evaluated],
     episodes: int,
     seed: int,
-    delta_v: str | None = None,
-    max_v: str | None = None,
-    max_count: str | None = None,
-    progress: bool = True,
+    delta_v: list[float] | None = None,
+    max_v: list[float] | None = None,
+    max_count: list[float] | None = None,
 ) -> dict:
-    """The explanation of a run's selected policy, with where each number came from."""
-    check_evaluable(record)
-    preset = get_preset(record.env)
-    shorts = preset.vocabulary.shorts
-    dv = parse_per_objective(delta_v, "--delta-v", shorts)
-    mv = parse_per_objective(max_v, "--max-v", shorts)
-    mc = parse_per_objective(max_count, "--max-count", shorts, integer=True)
-    chosen = resolve_policy(folder, record, "selected")
-    members = [resolve_policy(folder, record, s) for s in ccs_snapshots(record)]
-    ids = members if chosen in members else [*members, chosen]
+    """The explanation of ``chosen`` against the other evaluated policies, with where
+    each number came from. ``evaluated`` holds the CCS members in run.json's order
+    (and ``chosen``)."""
+    ids = list(evaluated)
+    members = ccs_snapshots(record)
     notes = []
     if record.algo == "ppo":
         notes.append(
@@ -90,7 +56,6 @@ def explain_run(
             f"Run {record.id}'s CCS has {len(members)} member"
             f"{'' if len(members) == 1 else 's'}: there are no alternatives to compare against."
         )
-    evaluated = evaluate_policies(folder, record, ids, episodes, seed, progress=progress)
     preference = record.summary.get("preference")
     if preference is None:
         preference = preference_weights(preset, str(record.config.get("prefer", "env"))).tolist()
@@ -103,9 +68,9 @@ def explain_run(
             values,
             ids,
             preference,
-            delta_v=dv,
-            max_v=mv,
-            max_count=mc,
+            delta_v=delta_v,
+            max_v=max_v,
+            max_count=max_count,
         )
     except ExplainInputError as err:
         raise UserError(f"cannot explain run {record.id}: {err}") from None

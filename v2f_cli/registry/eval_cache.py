@@ -1,4 +1,4 @@
-"""Evaluations of a run's stored policies, cached in the run folder and logged to ``/eval``.
+"""The eval cache: evaluations of a run's stored policies, kept in the run folder.
 
 One evaluation is (policy, episodes, seed): a snapshot in ``policies/`` replayed
 for ``episodes`` deterministic episodes from ``seed`` (see
@@ -13,8 +13,8 @@ the entry stale and it is evaluated again.
 ``final``), never ``selected``: `v2f eval`, `v2f explain` and `v2f compare`
 share one cache.
 
-Each new evaluation also lands in the run log as an
-:class:`~v2f_cli.learn.records.EvalRecord` on ``/eval``.
+This module only stores and finds evaluations; playing the episodes, and
+logging each new evaluation to ``/eval``, is :func:`v2f_cli.learn.evaluate.evaluate_policies`.
 """
 
 from __future__ import annotations
@@ -25,18 +25,11 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from pydantic import BaseModel, ValidationError
 
-from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import UserError
-from v2f_cli.learn.evaluate import run_episodes
-from v2f_cli.learn.records import TOPIC_EVAL, EvalRecord
-from v2f_cli.learn.snapshots import load_snapshot
-from v2f_cli.registry.mcap_log import append_to_log
-from v2f_cli.registry.run_record import RunRecord, now_iso
+from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
-from v2f_cli.report.progress import episode_progress
 
 EVAL_DIR = "eval"
 SNAPSHOT_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
@@ -128,7 +121,7 @@ def cache_path(folder: RunFolder, policy: str, episodes: int, seed: int) -> Path
     return folder.path / EVAL_DIR / f"{policy}-n{episodes}-s{seed}.json"
 
 
-def _sha256(path: Path) -> str:
+def sha256_of(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
@@ -143,111 +136,20 @@ def load_cached(folder: RunFolder, policy: str, episodes: int, seed: int) -> Eva
         return None
     if (result.policy, result.episodes, result.seed) != (policy, episodes, seed):
         return None
-    if result.snapshot_sha256 != _sha256(folder.policies / f"{policy}.pt"):
+    if result.snapshot_sha256 != sha256_of(folder.policies / f"{policy}.pt"):
         return None
     return result
 
 
-def _write_atomic(path: Path, text: str) -> None:
+def write_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
 
 
-def summarize(
-    record: RunRecord, preset: EnvPreset, policy: str, seed: int, sha: str, episodes: list
-) -> EvalResult:
-    returns = np.asarray([e.returns for e in episodes], dtype=float)
-    scalars = np.asarray([e.scalar_return for e in episodes], dtype=float)
-    lengths = np.asarray([e.length for e in episodes], dtype=float)
-    return EvalResult(
-        run=record.id,
-        env=record.env,
-        policy=policy,
-        episodes=len(episodes),
-        seed=seed,
-        objectives=preset.objective_names,
-        shorts=preset.vocabulary.shorts,
-        returns=returns.tolist(),
-        scalar_returns=scalars.tolist(),
-        lengths=[e.length for e in episodes],
-        mean=returns.mean(axis=0).tolist(),
-        std=returns.std(axis=0).tolist(),
-        scalar_mean=float(scalars.mean()),
-        scalar_std=float(scalars.std()),
-        length_mean=float(lengths.mean()),
-        length_std=float(lengths.std()),
-        snapshot_sha256=sha,
-        run_step=record.totals.steps,
-        created=now_iso(),
-    )
-
-
-def eval_record(result: EvalResult) -> EvalRecord:
-    return EvalRecord(
-        step=result.run_step,
-        policy=result.policy,
-        episodes=result.episodes,
-        seed=result.seed,
-        mean=result.mean,
-        std=result.std,
-        scalar_mean=result.scalar_mean,
-        scalar_std=result.scalar_std,
-        length_mean=result.length_mean,
-    )
-
-
-# ---------------------------------------------------------------- evaluating
-
-
-def evaluate_policies(
-    folder: RunFolder,
-    record: RunRecord,
-    policies: list[str],
-    episodes: int,
-    seed: int,
-    *,
-    progress: bool = True,
-) -> dict[str, Evaluated]:
-    """Each policy's evaluation: from the cache where it is, else simulated (with a
-    progress bar over the episodes still to play), cached and logged to ``/eval``."""
-    if episodes < 1:
-        raise UserError(f"--episodes must be at least 1, got {episodes}")
-    check_evaluable(record)
-    out: dict[str, Evaluated] = {}
-    missing: list[str] = []
-    for name in dict.fromkeys(policies):
-        cached = load_cached(folder, name, episodes, seed)
-        if cached is not None:
-            out[name] = Evaluated(cached, cache_path(folder, name, episodes, seed), True)
-        else:
-            missing.append(name)
-    if not missing:
-        return {name: out[name] for name in policies}
-    preset = get_preset(record.env)
-    fresh: list[EvalResult] = []
-    bar = episode_progress() if progress else None
-    try:
-        if bar is not None:
-            bar.start()
-            task = bar.add_task(f"evaluating {record.id}", total=len(missing) * episodes)
-        for name in missing:
-            snapshot = folder.policies / f"{name}.pt"
-            sha = _sha256(snapshot)
-            policy = load_snapshot(snapshot)
-            if bar is not None:
-                bar.update(task, description=f"evaluating {name}")
-            step = (lambda _e: bar.advance(task)) if bar is not None else None
-            played = run_episodes(preset, policy, episodes, seed, on_episode=step)
-            result = summarize(record, preset, name, seed, sha, played)
-            path = cache_path(folder, name, episodes, seed)
-            _write_atomic(path, result.model_dump_json(indent=1) + "\n")
-            out[name] = Evaluated(result, path, False)
-            fresh.append(result)
-    finally:
-        if bar is not None:
-            bar.stop()
-        if fresh and folder.log_path.exists():
-            append_to_log(folder.log_path, [(TOPIC_EVAL, eval_record(r)) for r in fresh])
-    return {name: out[name] for name in policies}
+def store(folder: RunFolder, result: EvalResult) -> Path:
+    """Write one evaluation into the cache (atomically) and return its file."""
+    path = cache_path(folder, result.policy, result.episodes, result.seed)
+    write_atomic(path, result.model_dump_json(indent=1) + "\n")
+    return path
