@@ -4,12 +4,24 @@ Each topic is one channel with JSON messages and the JSON Schema of the
 pydantic model that produced them. Every record carries the global step.
 
 Crash safety. mcap's writer keeps the open chunk in memory until it reaches
-``chunk_size`` (1 MiB by default), so a process killed before ``finish()``
-leaves an empty file. Training writes a few KB per iteration, so we close the
-open chunk at least every ``flush_seconds`` (and whenever the learner calls
-:meth:`RunLogWriter.flush`, once per iteration) and flush the file: a SIGKILL
-loses at most the records of those last seconds. ``read_log`` uses mcap's
-stream reader, which returns every complete record of a truncated file.
+``chunk_size``, so a process killed before ``finish()`` leaves an empty file
+(mcap's default writer, killed after 3 s and 2,100 messages, left 0 bytes).
+Training writes a few KB per iteration, so we end the open chunk at least
+every ``flush_seconds`` (and whenever the learner calls
+:meth:`RunLogWriter.flush`, once per iteration) with mcap's public
+``Writer.flush()``, which writes the chunk in progress and flushes the file: a
+SIGKILL loses at most the records of those last seconds. ``read_log`` uses
+mcap's stream reader, which returns every complete record of a truncated file.
+
+Why ``Writer.flush()`` and not the other public means. An unchunked writer
+(``use_chunking=False``) also puts every record straight into the file, but
+stores it uncompressed and without message indexes (see
+``bench/results/log.json`` for the sizes). A small ``chunk_size`` bounds
+nothing in time: a chunk is written only once it is full, so at a kill the
+records of a part-filled chunk, however long it took to fill, are still only
+in memory. ``Writer.flush()`` keeps the file as it was (zstd chunks, indexed
+summary) and makes the loss window the timer alone. An mcap without it (it is
+recent) gets the unchunked writer instead, so the window holds either way.
 """
 
 from __future__ import annotations
@@ -47,6 +59,10 @@ class LogMessage:
 class RunLogWriter:
     """Append typed records to an MCAP file; schemas are registered on first use."""
 
+    #: zstd chunks, ended on each flush by mcap's public ``Writer.flush()``; an
+    #: mcap without it writes unchunked, every record straight to the file.
+    chunked: bool = callable(getattr(Writer, "flush", None))
+
     def __init__(
         self,
         path: str | Path,
@@ -57,7 +73,12 @@ class RunLogWriter:
     ):
         self.path = Path(path)
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = Writer(
+            self._file,
+            chunk_size=chunk_size,
+            compression=CompressionType.ZSTD,
+            use_chunking=self.chunked,
+        )
         self._writer.start(profile=profile, library="v2f")
         # topic -> (channel id, the model, or the schema name of a copied channel)
         self._channels: dict[str, tuple[int, type[BaseModel] | str]] = {}
@@ -150,14 +171,13 @@ class RunLogWriter:
         self.flush()
 
     def flush(self) -> None:
-        """Close the open chunk and push it to the OS, so a kill cannot lose it."""
+        """End the open chunk and push it to the OS, so a kill cannot lose it."""
         if self._closed:
             return
-        # mcap has no public "end this chunk now"; its finish() path calls this.
-        finalize = getattr(self._writer, "_Writer__finalize_chunk", None)
-        if finalize is not None:
-            finalize()
-        self._file.flush()
+        if self.chunked:
+            self._writer.flush()  # writes the chunk in progress, then flushes the file
+        else:
+            self._file.flush()  # unchunked: records are in the file's buffer already
         self._last_flush = time.monotonic()
 
     def close(self) -> None:
