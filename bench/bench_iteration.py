@@ -33,7 +33,7 @@ RESULTS = Path(__file__).parent / "results" / "iteration.json"
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m bench.bench_iteration", description=__doc__)
-    p.add_argument("--engines", default="envpool,sync,subproc")
+    p.add_argument("--engines", default="envpool,sync")
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--num-steps", type=int, default=2048)
     p.add_argument("--reps", type=int, default=3)
@@ -56,8 +56,8 @@ def measure(engine: str, args) -> dict:
     import torch
 
     from v2f_cli.config import PPOConfig
-    from v2f_cli.envs import get_preset
     from v2f_cli.envs.engine import make_vector_env
+    from v2f_cli.envs.presets import get_preset
     from v2f_cli.learn.gae import per_objective_gae
     from v2f_cli.learn.networks import ActorCritic
     from v2f_cli.learn.normalize import ObsNormalizer
@@ -68,7 +68,7 @@ def measure(engine: str, args) -> dict:
     torch.manual_seed(0)
     preset = get_preset("ant")
     env = make_vector_env(preset, args.num_envs, engine)
-    obs_dim = env._obs.shape[1]
+    obs_dim = env.obs_dim
     act_dim = env.single_action_space.shape[0]
     model = ActorCritic(obs_dim, act_dim, preset.n_objectives)
     collector = RolloutCollector(env, ObsNormalizer(obs_dim), args.num_steps)

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).parent / "results" / "throughput.json"
-DEFAULT_VARIANTS = "envpool:1,sync:1,subproc:1"
+DEFAULT_VARIANTS = "envpool:1,sync:1"
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -57,7 +57,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=DEFAULT_VARIANTS,
         help="v2f runs as engine:torch_threads, comma-separated (default: %(default)s).",
     )
-    p.add_argument("--workers", type=int, default=2, help="engine_workers for subproc.")
+    p.add_argument("--workers", type=int, default=2, help="engine_workers: EnvPool threads.")
     p.add_argument(
         "--sb3-threads",
         default="1,default",
@@ -139,7 +139,7 @@ def run_sb3(args, threads: int) -> dict:
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from v2f_cli.envs import get_preset
+    from v2f_cli.envs.presets import get_preset
 
     preset = get_preset("ant")
     torch.set_num_threads(threads)
@@ -173,7 +173,7 @@ def run_sb3(args, threads: int) -> dict:
 def _stepper(seconds: float, seed: int, barrier, results) -> None:
     import gymnasium as gym
 
-    from v2f_cli.envs import get_preset
+    from v2f_cli.envs.presets import get_preset
 
     preset = get_preset("ant")
     env = gym.make(preset.gym_id, **preset.kwargs)

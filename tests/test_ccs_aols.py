@@ -167,9 +167,9 @@ def test_summary_is_json_safe_with_infinite_bounds():
     aols = AOLS(2)
     aols.add_solution([1, 0], [1.0, 0.0], "a")
     s = aols.summary()
-    json.dumps(s, allow_nan=False)
-    assert s["delta_max"] is None and s["improvements"][-1] is None
-    assert s["members"] == [{"id": 0, "value": [1.0, 0.0], "label": "a"}]
+    json.dumps(s.model_dump(), allow_nan=False)
+    assert s.delta_max is None and s.improvements[-1] is None
+    assert [m.model_dump() for m in s.members] == [{"id": 0, "value": [1.0, 0.0], "label": "a"}]
 
 
 def test_rejects_bad_input():

@@ -46,6 +46,14 @@ def test_json_output(tmp_path):
     assert out["hypervolume"] == pytest.approx(hypervolume(pts[[0, 9]], out["reference_point"]))
 
 
+def test_json_is_printed_like_every_other_command(tmp_path):
+    """One JSON printer (commands/console.py: print_json), as in the README's example."""
+    path = write(tmp_path, [[1, 0], [0, 1], [0.4, 0.4], [0.6, 0.6]])
+    result = runner.invoke(app, ["ccs", "--points", path, "--format", "json"])
+    assert result.exit_code == 0, result.output
+    assert result.stdout == json.dumps(json.loads(result.stdout), indent=2) + "\n"
+
+
 def test_bare_list_and_ref(tmp_path):
     path = write(tmp_path, [[1, 0], [0, 1], [0.2, 0.2], [1, 1]])
     result = runner.invoke(app, ["ccs", "--points", path, "--format", "json", "--ref", "0,0"])

@@ -1,4 +1,5 @@
-"""The command line as a user meets it: help, envs, and honest not-yet-built commands."""
+"""The command line as a user meets it: help (every command, its defaults and --format
+choices), envs, and the registry listing."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
@@ -47,3 +49,49 @@ def test_python_dash_m_works():
         [sys.executable, "-m", "v2f_cli", "--version"], capture_output=True, text=True
     )
     assert out.returncode == 0 and out.stdout.startswith("v2f ")
+
+
+COMMANDS = [["train"], ["eval"], ["explain"], ["ccs"], ["compare"], ["envs"]]
+COMMANDS += [["runs", "list"], ["runs", "show"]]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_help(command):
+    result = runner.invoke(app, [*command, "--help"], env={"COLUMNS": "300"})
+    assert result.exit_code == 0, result.output
+    assert "--runs-dir" in result.stdout or command == ["envs"]
+
+
+def wide_help(*command: str) -> str:
+    result = runner.invoke(app, [*command, "--help"], env={"COLUMNS": "300"})
+    assert result.exit_code == 0, result.output
+    return " ".join(result.stdout.split())
+
+
+def test_bracketed_defaults_in_help_are_not_eaten_as_markup():
+    assert "seg007 [default: selected]" in wide_help("eval")
+    explain = wide_help("explain")
+    for default in ("range / 10", "the best value seen", "1"):
+        assert f"[default: {default}]" in explain
+
+
+@pytest.mark.parametrize(
+    ("command", "choices"),
+    [
+        (["envs"], "table|json"),
+        (["runs", "list"], "table|json"),
+        (["eval"], "table|json"),
+        (["ccs"], "table|json"),
+        (["explain"], "text|json"),
+        (["compare"], "table|markdown|latex|csv|json"),
+    ],
+)
+def test_format_choices(command, choices):
+    assert choices in wide_help(*command)
+    result = runner.invoke(app, [*command, "--format", "xml"])
+    assert result.exit_code == 2
+
+
+def test_empty_registry_lists_as_json(tmp_path):
+    result = runner.invoke(app, ["runs", "list", "--runs-dir", str(tmp_path), "--format", "json"])
+    assert result.exit_code == 0 and json.loads(result.stdout) == []

@@ -78,6 +78,42 @@ def test_truncation_stays_distinct_from_termination():
     assert seen_truncation
 
 
+@pytest.mark.parametrize("name, limit", [("ant", 25), ("humanoid", 40), ("hopper", 30)])
+def test_sync_engine_equals_gymnasiums_wrapped_env_through_time_limits(name, limit):
+    """The sync engine steps env.unwrapped and keeps the time limit itself: it must give
+    what gym.make's TimeLimit-wrapped env gives, step for step, across episode ends
+    (Humanoid falls at step 40 under zero actions: terminated and truncated at once)."""
+    import gymnasium as gym
+
+    base = get_preset(name)
+    kwargs = base.kwargs | {"max_episode_steps": limit}
+    preset = EnvPreset.model_validate(base.model_dump() | {"kwargs": kwargs})
+    engine = VectorRewardEnv(preset, 1)
+    reference = gym.make(preset.gym_id, **kwargs)
+    obs, _ = reference.reset(seed=4)
+    np.testing.assert_array_equal(engine.reset(seed=4)[0], obs.astype(np.float32))
+    space = reference.action_space
+    rng = np.random.default_rng(1)
+    ends = 0
+    for t in range(3 * limit):
+        action = (
+            np.zeros(space.shape, space.dtype)
+            if name == "humanoid"
+            else rng.uniform(space.low, space.high).astype(space.dtype)
+        )
+        res = engine.step(action[None])
+        obs, reward, term, trunc, _ = reference.step(action)
+        np.testing.assert_array_equal(res.final_obs[0], obs.astype(np.float32))
+        assert res.scalar_rewards[0] == reward
+        assert (bool(res.terminated[0]), bool(res.truncated[0])) == (term, trunc), t
+        if term or trunc:
+            ends += 1
+            obs, _ = reference.reset()
+        np.testing.assert_array_equal(res.obs[0], obs.astype(np.float32))
+    reference.close()
+    assert ends >= 2, "the case this test is about: episodes end by the limit"
+
+
 def test_episode_returns_are_sums_of_step_rewards():
     env = VectorRewardEnv(get_preset("toy3"), 2)
     env.reset(seed=0)

@@ -115,7 +115,7 @@ def test_resume_state_restarts_fresh_seeded_episodes():
     other.set_state(state)
     again = EnvPoolVectorEnv(preset, 2)
     again.set_state(state)
-    assert np.array_equal(other._obs, again._obs)
+    assert np.array_equal(other.observations, again.observations)
     assert other.get_state()["steps"] == 7
     with pytest.raises(ValueError, match="not from the envpool engine"):
         other.set_state({"obs": []})
@@ -140,7 +140,7 @@ def test_auto_takes_envpool_where_a_preset_has_it_and_sync_elsewhere():
 
     assert resolve_engine("auto", get_preset("ant")) == "envpool"
     assert resolve_engine("auto", get_preset("toy")) == "sync"
-    assert resolve_engine("subproc", get_preset("ant")) == "subproc"
+    assert resolve_engine("sync", get_preset("ant")) == "sync"
     with pytest.raises(UserError, match="no EnvPool version"):
         resolve_engine("envpool", get_preset("toy"))
 

@@ -26,7 +26,7 @@ def test_ppo_ccs_recovers_the_toy_ccs(isolated_runs_dir):
     folder, trainer, result = train(TOY_SOLVING, isolated_runs_dir)
     assert result.status == "finished"
     record = folder.load()
-    values = np.array([m["raw"] for m in record.summary["ccs"]])
+    values = np.array([m.raw for m in record.summary.ccs])
     # Stated tolerance: within 10% of the front's spread (20.48) at every weight.
     loss = max_utility_loss(values, 2, 8)
     assert loss < 2.0, loss
@@ -35,9 +35,9 @@ def test_ppo_ccs_recovers_the_toy_ccs(isolated_runs_dir):
     assert max_utility_loss(np.array(first), 2, 8) > 2 * loss + 2.0
     assert len(values) >= 3
     # every CCS member is a replayable snapshot
-    for m in record.summary["ccs"]:
-        assert (folder.policies / f"{m['snapshot']}.pt").is_file()
-    assert record.summary["selected"] in {m["snapshot"] for m in record.summary["ccs"]}
+    for m in record.summary.ccs:
+        assert (folder.policies / f"{m.snapshot}.pt").is_file()
+    assert record.summary.selected in record.summary.ccs_snapshots
 
 
 def test_single_objective_ppo_improves_its_objective(isolated_runs_dir):
@@ -46,7 +46,7 @@ def test_single_objective_ppo_improves_its_objective(isolated_runs_dir):
     returns = np.array([m.data["returns"] for m in read_log(folder.log_path, ["/train/episode"])])
     first, last = returns[:64, 0].mean(), returns[-64:, 0].mean()
     assert last > first + 5.0, (first, last)
-    assert folder.load().summary["selected"] == "final"
+    assert folder.load().summary.selected == "final"
 
 
 def test_same_seed_gives_identical_logs(tmp_path):
@@ -134,8 +134,8 @@ def test_truncated_steps_bootstrap_from_the_true_final_observation():
     preset = EnvPreset.model_validate(base.model_dump() | {"kwargs": {"max_episode_steps": 7}})
     env = VectorRewardEnv(preset, 2)
     torch.manual_seed(0)
-    model = ActorCritic(env._obs.shape[1], 3, 3)
-    collector = RolloutCollector(env, ObsNormalizer(env._obs.shape[1]), 20)
+    model = ActorCritic(env.obs_dim, 3, 3)
+    collector = RolloutCollector(env, ObsNormalizer(env.obs_dim), 20)
     collector.start(0)
     finals = []
     original_step = env.step
@@ -168,8 +168,8 @@ def test_rollout_stores_the_policys_own_logprobs_and_values():
     env = VectorRewardEnv(get_preset("toy"), 3)
     torch.manual_seed(1)
     act_dim = env.single_action_space.shape[0]
-    model = ActorCritic(env._obs.shape[1], act_dim, 2, critic="separate")
-    collector = RolloutCollector(env, ObsNormalizer(env._obs.shape[1]), 16)
+    model = ActorCritic(env.obs_dim, act_dim, 2, critic="separate")
+    collector = RolloutCollector(env, ObsNormalizer(env.obs_dim), 16)
     collector.start(0)
     roll = collector.collect(model, np.ones(2))
     with torch.no_grad():
@@ -187,18 +187,18 @@ def test_selection_replays_each_member_on_held_out_seeds(isolated_runs_dir):
 
     folder, _, _ = train(TINY | {"select_episodes": 3}, isolated_runs_dir)
     summary = folder.load().summary
-    members = summary["ccs"]
-    assert summary["selected_by"] == "eval" and len(members) >= 2
-    best = max(members, key=lambda m: m["utility_selection"])
-    assert summary["selected"] == best["snapshot"]
+    members = summary.ccs
+    assert summary.selected_by == "eval" and len(members) >= 2
+    best = max(members, key=lambda m: m.utility_selection)
+    assert summary.selected == best.snapshot
     for m in members:
-        policy = load_snapshot(folder.policies / f"{m['snapshot']}.pt")
+        policy = load_snapshot(folder.policies / f"{m.snapshot}.pt")
         replay = run_episodes(get_preset("toy"), policy, 3, SELECTION_SEED)
         returns = np.mean([r.returns for r in replay], axis=0)
-        assert returns.tolist() == pytest.approx(m["selection_returns"])
-        assert m["utility"] == m["utility_selection"] == pytest.approx(returns.sum())
-        assert m["utility_training"] == pytest.approx(sum(m["raw"]))
+        assert returns.tolist() == pytest.approx(m.selection_returns)
+        assert m.utility == m.utility_selection == pytest.approx(returns.sum())
+        assert m.utility_training == pytest.approx(sum(m.raw))
     folder, _, _ = train(TINY | {"select_by": "training"}, isolated_runs_dir / "t")
     summary = folder.load().summary
-    best = max(summary["ccs"], key=lambda m: m["utility_training"])
-    assert summary["selected"] == best["snapshot"] and "utility_selection" not in best
+    best = max(summary.ccs, key=lambda m: m.utility_training)
+    assert summary.selected == best.snapshot and best.utility_selection is None

@@ -11,7 +11,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from v2f_cli.learn.normalize import ObsNormalizer, RewardScaler, RunningMeanStd
+from v2f_cli.learn.normalize import ObsNormalizer, RunningMeanStd, discounted_return_std
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, width=64)
 
@@ -91,57 +91,40 @@ def test_obs_normalizer_normalizes_clips_and_freezes():
     )
 
 
-def _run_scaler(rewards, dones, gamma=0.9):
-    scaler = RewardScaler(rewards.shape[-1], gamma=gamma)
-    out = np.stack([scaler.scale(r, d) for r, d in zip(rewards, dones, strict=True)])
-    return scaler, out
-
-
-def test_reward_scaler_objectives_are_independent():
+def test_return_std_objectives_are_independent_and_scale_invariant():
     rng = np.random.default_rng(3)
     T, N = 300, 4
     rewards = rng.normal(size=(T, N, 3))
     dones = rng.random((T, N)) < 0.05
-    _, base = _run_scaler(rewards, dones)
-    # Objective 1 on a thousand times the scale: objectives 0 and 2 are scaled
-    # exactly as before, and objective 1 lands where it was (scale invariance).
+    base = discounted_return_std(rewards, dones, 0.9)
+    # Objective 1 on a thousand times the scale: objectives 0 and 2 keep their figure
+    # exactly, and objective 1's is a thousand times larger (to the eps under the root).
     changed = rewards.copy()
     changed[..., 1] = 1000.0 * rewards[..., 1]
-    _, out = _run_scaler(changed, dones)
-    np.testing.assert_array_equal(out[..., [0, 2]], base[..., [0, 2]])
-    np.testing.assert_allclose(out[..., 1], base[..., 1], rtol=1e-4)
-    # A different objective 1 stream altogether still leaves the others alone.
+    out = discounted_return_std(changed, dones, 0.9)
+    np.testing.assert_array_equal(out[[0, 2]], base[[0, 2]])
+    np.testing.assert_allclose(out[1], 1000.0 * base[1], rtol=1e-6)
     changed[..., 1] = rng.normal(size=(T, N)) * 5 + 3
-    _, out = _run_scaler(changed, dones)
-    np.testing.assert_array_equal(out[..., [0, 2]], base[..., [0, 2]])
+    np.testing.assert_array_equal(discounted_return_std(changed, dones, 0.9)[[0, 2]], base[[0, 2]])
 
 
-def test_reward_scaler_tracks_discounted_return_and_resets_at_done():
-    gamma = 0.5
-    scaler = RewardScaler(1, gamma=gamma)
-    r = np.ones((1, 1))
-    for done in [False, False, True, False]:
-        scaler.scale(r, np.array([done]))
-    # Returns 1, 1.5, 1.75 (then reset), 1: the statistics saw exactly those.
-    np.testing.assert_allclose(scaler.rms.mean, np.mean([1, 1.5, 1.75, 1]))
-    np.testing.assert_allclose(scaler.rms.var, np.var([1, 1.5, 1.75, 1]))
-    assert scaler.returns[0, 0] == 1.0
-
-
-def test_reward_scaler_state_round_trip_and_frozen_scaling(tmp_path):
-    rng = np.random.default_rng(4)
-    scaler, _ = _run_scaler(rng.normal(size=(50, 2, 2)), rng.random((50, 2)) < 0.1)
-    torch.save(scaler.state_dict(), tmp_path / "r.pt")
-    other = RewardScaler(2, gamma=0.1)
-    other.load_state_dict(torch.load(tmp_path / "r.pt", weights_only=True))
-    step = rng.normal(size=(2, 2))
-    no = np.zeros(2, bool)
-    np.testing.assert_array_equal(other.scale(step, no), scaler.scale(step, no))
-    other.freeze()
-    before = other.state_dict()
-    other.scale(step * 100, no)
-    assert other.state_dict() == before
-    with pytest.raises(ValueError, match="objectives"):
-        RewardScaler(3, gamma=0.9).load_state_dict(before)
-    with pytest.raises(ValueError, match="envs"):
-        scaler.scale(np.zeros((3, 2)), np.zeros(3, bool))
+def test_return_std_tracks_the_discounted_return_and_resets_at_done():
+    # One copy, reward 1 each step, done after the third: returns 1, 1.5, 1.75, then 1.
+    done = np.array([[False], [False], [True], [False]])
+    std = discounted_return_std(np.ones((4, 1, 1)), done, 0.5, eps=0.0)
+    np.testing.assert_allclose(std, [np.std([1, 1.5, 1.75, 1])])
+    # Two copies pool into one figure: brute force over every (step, copy) return.
+    rng = np.random.default_rng(5)
+    r, d = rng.normal(size=(40, 2, 2)), rng.random((40, 2)) < 0.2
+    g, seen = np.zeros((2, 2)), []
+    for t in range(40):
+        g = 0.8 * g + r[t]
+        seen.append(g.copy())
+        g[d[t]] = 0.0
+    np.testing.assert_allclose(
+        discounted_return_std(r, d, 0.8, eps=0.0), np.concatenate(seen).std(axis=0)
+    )
+    with pytest.raises(ValueError, match="gamma"):
+        discounted_return_std(r, d, 1.5)
+    with pytest.raises(ValueError, match="T, N, I"):
+        discounted_return_std(r[0], d, 0.9)

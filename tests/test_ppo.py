@@ -68,7 +68,8 @@ def test_update_raises_logprob_of_positive_advantage_actions():
             return -torch.min(ratio * adv, clipped * adv).mean().item(), logp
 
     loss_before, logp_before = surrogate_loss()
-    stats = update(model, batch, e(0), cfg)
+    result = update(model, batch, e(0), cfg)
+    stats = result.stats.model_dump()
     loss_after, logp_after = surrogate_loss()
     assert loss_after < loss_before
     change = logp_after - logp_before
@@ -78,7 +79,7 @@ def test_update_raises_logprob_of_positive_advantage_actions():
     assert len(stats["value_loss_per_objective"]) == N_OBJ
     assert stats["value_loss"] == pytest.approx(sum(stats["value_loss_per_objective"]))
     assert stats["approx_kl"] >= 0 and 0 <= stats["clip_fraction"] <= 1
-    assert stats["n_minibatches"] == 8 and not stats["early_stopped"]
+    assert result.minibatches == 8 and not result.early_stopped
 
 
 def test_critics_move_towards_their_own_returns():
@@ -162,8 +163,8 @@ def test_explained_variance():
     model = make_model()
     batch = make_batch(model)
     batch.values = batch.returns.clone()
-    stats = update(model, batch, e(1))
-    assert stats["explained_variance"] == pytest.approx([1.0, 1.0])
+    stats = update(model, batch, e(1)).stats
+    assert stats.explained_variance == pytest.approx([1.0, 1.0])
     target = torch.tensor([[1.0, 2.0], [3.0, 2.0]])
     # Residuals [-2, 2] have variance 4 against the target's 1: EV = 1 - 4.
     # A constant prediction explains nothing (0); a constant target gives NaN.
@@ -176,16 +177,16 @@ def test_target_kl_stops_early_and_options_run():
     model = make_model()
     batch = make_batch(model)
     cfg = PPOConfig(epochs=10, num_minibatches=4, lr=1e-2, target_kl=1e-6)
-    stats = update(model, batch, e(0), cfg)
-    assert stats["early_stopped"] and 1 <= stats["n_minibatches"] < 40
+    result = update(model, batch, e(0), cfg)
+    assert result.early_stopped and 1 <= result.minibatches < 40
     cfg = PPOConfig(
         epochs=2, num_minibatches=3, clip_vloss=True, grad_clip="separate", ent_coef=0.01
     )
-    stats = update(make_model(critic="separate"), batch, e(1), cfg)
-    assert stats["n_minibatches"] == 6 and math.isfinite(stats["value_loss"])
+    result = update(make_model(critic="separate"), batch, e(1), cfg)
+    assert result.minibatches == 6 and math.isfinite(result.stats.value_loss)
     # More minibatches than samples: every sample still forms one.
     tiny = RolloutBatch(*(getattr(batch, f)[:3] for f in RolloutBatch.__dataclass_fields__))
-    assert update(make_model(), tiny, e(0), PPOConfig(epochs=1))["n_minibatches"] == 3
+    assert update(make_model(), tiny, e(0), PPOConfig(epochs=1)).minibatches == 3
 
 
 def test_bad_weight_and_config():

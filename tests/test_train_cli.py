@@ -5,15 +5,18 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
+import tomllib
 
 import pytest
 from learner_helpers import TINY, train
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
+from v2f_cli.config import PPOConfig, TrainConfig, build_config
 
 runner = CliRunner()
 
@@ -30,7 +33,7 @@ runner = CliRunner()
         (["toy", "--prefer", "1,2,3"], "--prefer needs 2 finite numbers"),
         ([], "name an environment"),
         (["mo:deep-sea-treasure-v0"], "needs continuous (Box) actions"),
-        (["toy", "--engine", "envpool"], "no EnvPool version; use --engine sync or subproc"),
+        (["toy", "--engine", "envpool"], "no EnvPool version; use --engine sync"),
         (["toy", "--engine", "gpu"], "bad setting 'engine'"),
     ],
 )
@@ -48,10 +51,59 @@ def test_config_file_with_unknown_key_names_it(tmp_path, isolated_runs_dir):
     result = runner.invoke(app, ["train", "toy", "--config", str(cfg)])
     assert result.exit_code == 2
     assert "unknown setting 'ppo.learning_rate'" in result.stderr
+    assert "did you mean 'ppo.lr'?" in result.stderr and "--print-config" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
     cfg.write_text('{"stepz": 3}')
     cfg = cfg.rename(tmp_path / "c.json")
     result = runner.invoke(app, ["train", "toy", "--config", str(cfg)])
     assert result.exit_code == 2 and "unknown setting 'stepz'" in result.stderr
+
+
+def test_print_config_is_every_default_as_toml(isolated_runs_dir):
+    result = runner.invoke(app, ["train", "--print-config"])
+    assert result.exit_code == 0, result.output
+    data = tomllib.loads(result.stdout)
+    assert build_config(data) == TrainConfig()
+    assert "\n[ppo]\n" in result.stdout
+    for name in [*(n for n in TrainConfig.model_fields if n != "ppo"), *PPOConfig.model_fields]:
+        assert re.search(rf"^(# )?{name} =", result.stdout, re.MULTILINE), name
+    assert not isolated_runs_dir.exists()
+
+
+def test_print_config_resolves_the_options_and_config_reads_it_back(tmp_path, isolated_runs_dir):
+    first = tmp_path / "a.toml"
+    first.write_text("seed = 3\n[ppo]\nlr = 0.001\n")
+    args = ["ant", "--steps", "5000", "--algo", "ppo", "--config", str(first), "--print-config"]
+    result = runner.invoke(app, ["train", *args])
+    assert result.exit_code == 0, result.output
+    printed = tmp_path / "b.toml"
+    printed.write_text(result.stdout)
+    cfg = build_config(tomllib.loads(result.stdout))
+    assert (cfg.env, cfg.steps, cfg.algo, cfg.objective) == ("ant", 5000, "ppo", "env")
+    assert (cfg.seed, cfg.ppo.lr) == (3, 0.001)
+    again = runner.invoke(app, ["train", "ant", "--config", str(printed), "--print-config"])
+    assert again.exit_code == 0, again.output
+    assert again.stdout == result.stdout
+    assert not isolated_runs_dir.exists()
+
+
+def test_print_config_checks_the_values():
+    result = runner.invoke(app, ["train", "toy", "--steps", "0", "--print-config"])
+    assert result.exit_code == 2 and "bad setting 'steps'" in result.stderr
+    result = runner.invoke(app, ["train", "--resume", "x", "--print-config"])
+    assert result.exit_code == 2 and "give no other options" in result.stderr
+
+
+def test_help_shows_the_config_defaults():
+    result = runner.invoke(app, ["train", "--help"], env={"COLUMNS": "300"})
+    assert result.exit_code == 0
+    help_text = " ".join(result.stdout.split())
+    options = {"algo": "algo", "weights": "weights", "steps": "steps", "envs": "num_envs"}
+    options |= {"num-steps": "num_steps", "seed": "seed", "engine": "engine", "prefer": "prefer"}
+    for flag, name in options.items():
+        field = TrainConfig.model_fields[name]
+        assert f"--{flag}" in help_text
+        assert f"{field.description} [default: {field.default}]" in help_text, flag
 
 
 def test_config_file_and_options_are_recorded(tmp_path, isolated_runs_dir):

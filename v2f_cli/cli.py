@@ -1,6 +1,14 @@
-"""The `v2f` command line: thin typer commands, one module each, joined here."""
+"""The `v2f` command line: thin typer commands, one module each, joined here.
+
+Importing it loads typer, rich and pydantic, never torch, Gymnasium, MuJoCo, scipy or
+matplotlib: a command imports those inside the function that needs them, so
+``v2f --help``, ``v2f envs`` or ``v2f runs list`` start at once
+(tests/test_startup_imports.py, bench/bench_startup.py).
+"""
 
 from __future__ import annotations
+
+from typing import Annotated
 
 import typer
 
@@ -37,9 +45,10 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(
-        False, "--version", callback=_version, is_eager=True, help="Print the version."
-    ),
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
 ) -> None:
     """Explainable multi-objective RL (V2f-MORL): train, evaluate and explain trade-offs."""
 

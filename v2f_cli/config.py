@@ -6,11 +6,15 @@ unknown key is refused by name. The resolved config is stored whole in run.json.
 
 from __future__ import annotations
 
+import difflib
 import json
-from pathlib import Path
-from typing import Literal
-
+import math
+import re
+import textwrap
 import tomllib
+from pathlib import Path
+from typing import Any, Literal, get_args, get_origin
+
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from v2f_cli.errors import UserError
@@ -142,18 +146,16 @@ class TrainConfig(BaseModel):
             "one, leaving the other cores to the env workers)."
         ),
     )
-    engine: Literal["auto", "sync", "subproc", "envpool"] = Field(
+    engine: Literal["auto", "sync", "envpool"] = Field(
         "auto",
         description=(
-            "How the copies are stepped: sync (one process), subproc (engine_workers worker "
-            "processes) or envpool (EnvPool's threads; MuJoCo presets with an envpool block). "
-            "auto takes envpool where it can, else sync; a run records the engine it used."
+            "How the copies are stepped: sync (one process) or envpool (EnvPool's threads; "
+            "MuJoCo presets with an envpool block). auto takes envpool where it can, else "
+            "sync; a run records the engine it used."
         ),
     )
     engine_workers: int = Field(
-        2,
-        gt=0,
-        description="Worker processes (subproc) or threads (envpool); at most num_envs are used.",
+        2, gt=0, description="EnvPool threads (envpool engine); at most num_envs are used."
     )
 
     @model_validator(mode="after")
@@ -196,7 +198,148 @@ def build_config(values: dict) -> TrainConfig:
         e = err.errors()[0]
         where = ".".join(str(p) for p in e["loc"]) or "config"
         if e["type"] == "extra_forbidden":
-            raise UserError(
-                f"unknown setting '{where}' in the config; see 'v2f train --help'"
-            ) from None
+            raise UserError(unknown_setting_message(e["loc"])) from None
         raise UserError(f"bad setting '{where}': {e['msg']}") from None
+
+
+PRINT_CONFIG = "v2f train --print-config"
+
+
+def _table_model(loc: tuple) -> type[BaseModel] | None:
+    """The model of the table that holds the key at ``loc`` (TrainConfig, or a nested one)."""
+    model: type[BaseModel] = TrainConfig
+    for part in loc[:-1]:
+        field = model.model_fields.get(str(part))
+        inner = field.annotation if field is not None else None
+        if not (isinstance(inner, type) and issubclass(inner, BaseModel)):
+            return None
+        model = inner
+    return model
+
+
+def _nested_tables() -> dict[str, type[BaseModel]]:
+    """The tables inside TrainConfig (``[ppo]``), by name."""
+    return {
+        name: f.annotation
+        for name, f in TrainConfig.model_fields.items()
+        if isinstance(f.annotation, type) and issubclass(f.annotation, BaseModel)
+    }
+
+
+def suggest_keys(key: str, model: type[BaseModel], limit: int = 3) -> list[str]:
+    """Known keys of ``model`` a user may have meant by ``key``: the names that read
+    alike (difflib), then the ones whose description holds the key's words
+    ("learning_rate" finds ``lr``, "Adam learning rate.")."""
+    names = list(model.model_fields)
+    found = difflib.get_close_matches(key, names, n=limit, cutoff=0.6)
+    words = " ".join(w for w in re.split(r"[_\-\s]+", key.lower()) if w)
+    if len(words) >= 4:  # not "lr" or "w": too short to mean anything in a sentence
+        pattern = re.compile(rf"\b{re.escape(words)}")
+        for name, field in model.model_fields.items():
+            if name not in found and pattern.search((field.description or "").lower()):
+                found.append(name)
+    return found[:limit]
+
+
+def unknown_setting_message(loc: tuple) -> str:
+    """``unknown setting 'ppo.learning_rate' in the config; did you mean 'ppo.lr'? ...``"""
+    where = ".".join(str(p) for p in loc)
+    key, prefix = str(loc[-1]), "".join(f"{p}." for p in loc[:-1])
+    model = _table_model(loc)
+    guesses = [prefix + name for name in suggest_keys(key, model)] if model else []
+    # The right name in the wrong table: 'lr' at the top level is 'ppo.lr'.
+    tables = {"": TrainConfig} | {f"{name}.": m for name, m in _nested_tables().items()}
+    others = {p: t for p, t in tables.items() if p != prefix}
+    guesses += [p + key for p, t in others.items() if key in t.model_fields]
+    if not guesses:
+        guesses = [p + name for p, t in others.items() for name in suggest_keys(key, t)]
+    message = f"unknown setting '{where}' in the config"
+    if guesses:
+        message += "; did you mean " + " or ".join(f"'{g}'" for g in guesses) + "?"
+    return message + f" ('{PRINT_CONFIG}' lists every setting)"
+
+
+def _toml_string(text: str) -> str:
+    out = []
+    for ch in text:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ch == "\n":
+            out.append("\\n")
+        elif ch == "\t":
+            out.append("\\t")
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def toml_value(value: Any) -> str:
+    """One TOML value: a string, bool, number or array of them (never None)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return _toml_string(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML form for {value!r}")
+
+
+def _comment(text: str) -> list[str]:
+    return textwrap.wrap(text, width=86, initial_indent="# ", subsequent_indent="# ")
+
+
+def _field_lines(name: str, field, value: Any) -> list[str]:
+    """Description (and choices) as a comment, then ``name = value  # default: ...``."""
+    about = field.description or ""
+    if get_origin(field.annotation) is Literal:
+        about += " One of: " + ", ".join(toml_value(c) for c in get_args(field.annotation)) + "."
+    lines = _comment(about.strip())
+    default = field.get_default(call_default_factory=True)
+    if value is None and default is None:
+        lines.append(f"# {name} =   (default: not set; TOML has no None, so leave it out)")
+    elif value is None:
+        lines.append(
+            f"# {name} =   (None, default {toml_value(default)}; TOML has no None: "
+            "set it in a JSON config file)"
+        )
+    else:
+        same = value == default and type(value) is type(default)
+        shown = "not set" if default is None else toml_value(default)
+        lines.append(
+            f"{name} = {toml_value(value)}  # " + ("default" if same else f"default: {shown}")
+        )
+    return lines
+
+
+def config_toml(cfg: TrainConfig) -> str:
+    """``cfg`` as a TOML file for ``v2f train ENV --config FILE``: every setting, its
+    description and default as comments, nested models as tables (``[ppo]``)."""
+    out = [
+        "# v2f train settings (every field of v2f_cli/config.py: TrainConfig, [ppo]: PPOConfig).",
+        "# Use it with: v2f train ENV --config FILE. Options given on the command line win,",
+        "# ENV too (it replaces `env` below).",
+    ]
+    tables = []
+    for name, field in type(cfg).model_fields.items():
+        value = getattr(cfg, name)
+        if isinstance(value, BaseModel):
+            tables.append((name, field, value))
+            continue
+        out += ["", *_field_lines(name, field, value)]
+    for name, field, model in tables:
+        out += ["", f"[{name}]"]
+        if field.description:
+            out += _comment(field.description)
+        for sub_name, sub_field in type(model).model_fields.items():
+            out += ["", *_field_lines(sub_name, sub_field, getattr(model, sub_name))]
+    return "\n".join(out) + "\n"

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 
 from v2f_cli.ccs.bound import improvements, relative_improvement
 from v2f_cli.ccs.corners import Corners, corner_weights, scalarised_max
@@ -69,6 +70,30 @@ class _Derived:
     bounds: np.ndarray
     deltas: np.ndarray
     extremes_left: np.ndarray = field(repr=False)
+
+
+class AolsMember(BaseModel):
+    """One vector of S as the log records it (``label``: the caller's, JSON-able)."""
+
+    id: int
+    value: list[float]
+    label: Any = None
+
+
+class AolsSummary(BaseModel):
+    """AOLS's state as the run log records it after every segment (``/ccs``).
+
+    ``None`` in improvements, ``delta_max`` and ``delta_r`` means infinite: the
+    optimistic bound is unbounded until every extreme weight has been explored.
+    """
+
+    members: list[AolsMember]
+    corner_weights: list[list[float]]
+    improvements: list[float | None]
+    marginal_weight: list[float] | None
+    delta_max: float | None
+    delta_r: float | None
+    converged: bool
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -309,30 +334,24 @@ class AOLS:
 
     # ---- logging and serialisation ---------------------------------------------------
 
-    def summary(self) -> dict:
+    def summary(self) -> AolsSummary:
         """What the run log records: S, corners, improvements, marginal weight, Delta.
 
         JSON-safe: non-finite numbers (an infinite bound) become None.
         """
         d = self._derived()
         mw = self.marginal_weight
-        return {
-            "mode": self.mode,
-            "epsilon": self.epsilon,
-            "members": [
-                {"id": m.id, "value": m.value.tolist(), "label": m.label} for m in self._members
+        return AolsSummary(
+            members=[
+                AolsMember(id=m.id, value=m.value.tolist(), label=m.label) for m in self._members
             ],
-            "corner_weights": d.corners.weights.tolist(),
-            "corner_values": d.corners.values.tolist(),
-            "bounds": [_finite_or_none(x) for x in d.bounds],
-            "improvements": [_finite_or_none(x) for x in d.deltas],
-            "relative_improvements": [_finite_or_none(x) for x in self.relative_improvements],
-            "marginal_weight": None if mw is None else mw.tolist(),
-            "delta_max": _finite_or_none(self.delta_max),
-            "delta_r": _finite_or_none(self.delta_r),
-            "converged": self.converged,
-            "n_explored": len(self._explored),
-        }
+            corner_weights=d.corners.weights.tolist(),
+            improvements=[_finite_or_none(x) for x in d.deltas],
+            marginal_weight=None if mw is None else mw.tolist(),
+            delta_max=_finite_or_none(self.delta_max),
+            delta_r=_finite_or_none(self.delta_r),
+            converged=self.converged,
+        )
 
     def to_dict(self) -> dict:
         """The full state as JSON-able data; ``from_dict(to_dict())`` is an exact copy."""

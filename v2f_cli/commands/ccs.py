@@ -7,36 +7,31 @@ JSON object. `v2f ccs RUN`: the CCS a PPO_CCS run found, from its log (see
 
 from __future__ import annotations
 
-import json
-from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from v2f_cli.ccs.corners import corner_weights
-from v2f_cli.ccs.metrics import hypervolume
-from v2f_cli.ccs.points_io import default_reference, load_points, parse_ref
-from v2f_cli.ccs.prune import ccs_indices
 from v2f_cli.commands.console import print_json, stdout_console
 from v2f_cli.commands.errors import fail, user_errors
-from v2f_cli.commands.options import RUNS_DIR
+from v2f_cli.commands.options import RunsDir, TableOrJson, TableOrJsonFormat
 from v2f_cli.errors import UserError
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
-from v2f_cli.report import ccs_report
 
-
-class OutputFormat(str, Enum):
-    table = "table"
-    json = "json"
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def ccs_result(objectives: list[str], points: np.ndarray, ref: np.ndarray | None) -> dict:
     """The CCS of ``points`` as the JSON object `v2f ccs --format json` prints."""
+    # The CCS engine (numpy, scipy's LP for the corners) loads only when used.
+    from v2f_cli.ccs.corners import corner_weights
+    from v2f_cli.ccs.metrics import hypervolume
+    from v2f_cli.ccs.points_io import default_reference
+    from v2f_cli.ccs.prune import ccs_indices
+
     keep = ccs_indices(points)
     members = points[keep]
     corners = corner_weights(members)
@@ -64,6 +59,8 @@ def ccs_table(result: dict, points: np.ndarray) -> Table:
 
 def corners_table(result: dict) -> Table:
     """The corner weights of V*_CCS with the value reached at each."""
+    from v2f_cli.report import ccs_report
+
     values = [f"{c:.6g}" for c in result["values_at_corners"]]
     return ccs_report.corner_weights_table(
         "Corner weights", result["objectives"], result["corner_weights"], {"V*(w)": values}
@@ -88,9 +85,7 @@ def ccs(
             show_default=False,
         ),
     ] = None,
-    output_format: Annotated[
-        OutputFormat, typer.Option("--format", help="table (default) or json.")
-    ] = OutputFormat.table,
+    output_format: TableOrJsonFormat = TableOrJson.table,
     ref: Annotated[
         str | None,
         typer.Option(
@@ -108,7 +103,7 @@ def ccs(
             show_default=False,
         ),
     ] = None,
-    runs_dir: Path | None = RUNS_DIR,
+    runs_dir: RunsDir = None,
 ) -> None:
     """The CCS of a run (S, corner weights, Delta_r) or of value vectors (--points)."""
     if run is not None and points is not None:
@@ -121,27 +116,31 @@ def ccs(
         raise UserError("--plot is for 'v2f ccs RUN'")
     if points is None:
         raise fail("give a RUN, or --points FILE (a JSON list of value vectors)")
+    from v2f_cli.ccs.points_io import load_points, parse_ref
+
     data = load_points(points)
     ref_point = None if ref is None else parse_ref(ref, data.points.shape[1])
     result = ccs_result(data.objectives, data.points, ref_point)
-    if output_format is OutputFormat.json:
-        print(json.dumps(result))
+    if output_format is TableOrJson.json:
+        print_json(result)
         return
-    console = Console()
+    console = stdout_console()
     console.print(ccs_table(result, data.points))
     console.print(corners_table(result))
     ref_text = ", ".join(f"{x:.6g}" for x in result["reference_point"])
     console.print(f"hypervolume {result['hypervolume']:.6g} (reference point {ref_text})")
 
 
-def _ccs_of_run(run: str, output_format: OutputFormat, plot: Path | None, runs_dir) -> None:
+def _ccs_of_run(run: str, output_format: TableOrJson, plot: Path | None, runs_dir) -> None:
+    from v2f_cli.report import ccs_report
+
     folder = open_run(run, resolve_runs_dir(runs_dir))
     data = ccs_report.ccs_run_data(folder, folder.load())
     if plot is not None:
         from v2f_cli.report.plots import ccs_figure
 
         ccs_figure(data, plot)
-    if output_format is OutputFormat.json:
+    if output_format is TableOrJson.json:
         print_json(data | {"plot": None if plot is None else str(plot)})
         return
     console = stdout_console()

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
-import typer
 from rich.table import Table
 
 from v2f_cli.commands.console import print_json, stdout_console
 from v2f_cli.commands.errors import user_errors
+from v2f_cli.commands.options import TableOrJson, TableOrJsonFormat
 from v2f_cli.envs.presets import MO_PREFIX, EnvPreset, all_presets
 
 
@@ -28,12 +26,10 @@ def presets_table(presets: list[EnvPreset]) -> Table:
 
 
 @user_errors
-def envs(
-    format: Literal["table", "json"] = typer.Option("table", "--format", help="table or json."),
-) -> None:
+def envs(output_format: TableOrJsonFormat = TableOrJson.table) -> None:
     """List the environment presets, each with its objectives."""
     presets = list(all_presets().values())
-    if format == "json":
+    if output_format is TableOrJson.json:
         print_json(
             [
                 {

@@ -3,24 +3,35 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
-from typing import Literal
+from typing import Annotated
 
 import typer
 
 from v2f_cli.commands.console import print_json, stdout_console
 from v2f_cli.commands.errors import user_errors
-from v2f_cli.commands.eval import EPISODES, SEED
-from v2f_cli.commands.options import RUNS_DIR
+from v2f_cli.commands.options import (
+    EPISODES,
+    SEED,
+    Episodes,
+    RunArg,
+    RunsDir,
+    Seed,
+    TextOrJson,
+    TextOrJsonFormat,
+)
 from v2f_cli.commands.progress import episode_bar
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.errors import UserError
-from v2f_cli.learn.evaluate import evaluate_policies
-from v2f_cli.registry.eval_cache import ccs_snapshots, check_evaluable, resolve_policy
+from v2f_cli.registry.eval_cache import check_evaluable, resolve_policy
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
-from v2f_cli.report.explain_run import candidates_table, explanation_data, parameters_table
 
 PER_OBJECTIVE = "comma-separated, one per objective (or one value for all)"
+
+
+def per_objective_option(flag: str, what: str, default: str) -> typer.models.OptionInfo:
+    return typer.Option(
+        flag, help=f"{what}; {PER_OBJECTIVE} \\[default: {default}].", show_default=False
+    )
 
 
 def parse_per_objective(
@@ -49,31 +60,27 @@ def parse_per_objective(
 
 @user_errors
 def explain(
-    run: str = typer.Argument(..., help="Run id (in the runs dir) or path to a run folder."),
-    episodes: int = EPISODES,
-    seed: int = SEED,
-    delta_v: str | None = typer.Option(
-        None,
-        "--delta-v",
-        help=f"AV2f step per objective, raw units; {PER_OBJECTIVE} [default: range / 10].",
-        show_default=False,
-    ),
-    max_v: str | None = typer.Option(
-        None,
-        "--max-v",
-        help=f"Highest target per objective; {PER_OBJECTIVE} [default: the best value seen].",
-        show_default=False,
-    ),
-    max_count: str | None = typer.Option(
-        None,
-        "--max-count",
-        help=f"Most alternatives per objective; {PER_OBJECTIVE} [default: 1].",
-        show_default=False,
-    ),
-    runs_dir: Path | None = RUNS_DIR,
-    format: Literal["text", "json"] = typer.Option("text", "--format", help="text or json."),
+    run: RunArg,
+    episodes: Episodes = EPISODES,
+    seed: Seed = SEED,
+    delta_v: Annotated[
+        str | None,
+        per_objective_option("--delta-v", "AV2f step per objective, raw units", "range / 10"),
+    ] = None,
+    max_v: Annotated[
+        str | None,
+        per_objective_option("--max-v", "Highest target per objective", "the best value seen"),
+    ] = None,
+    max_count: Annotated[
+        str | None, per_objective_option("--max-count", "Most alternatives per objective", "1")
+    ] = None,
+    runs_dir: RunsDir = None,
+    output_format: TextOrJsonFormat = TextOrJson.text,
 ) -> None:
     """Explain the selected policy against the run's evaluated CCS members (AV2f)."""
+    from v2f_cli.learn.evaluate import evaluate_policies
+    from v2f_cli.report.explain_run import candidates_table, explanation_data, parameters_table
+
     folder = open_run(run, resolve_runs_dir(runs_dir))
     record = folder.load()
     check_evaluable(record)
@@ -83,12 +90,12 @@ def explain(
     mv = parse_per_objective(max_v, "--max-v", shorts)
     mc = parse_per_objective(max_count, "--max-count", shorts, integer=True)
     chosen = resolve_policy(folder, record, "selected")
-    members = [resolve_policy(folder, record, s) for s in ccs_snapshots(record)]
+    members = [resolve_policy(folder, record, s) for s in record.summary.ccs_snapshots]
     ids = members if chosen in members else [*members, chosen]
     with episode_bar(f"evaluating {record.id}") as on_episode:
         evaluated = evaluate_policies(folder, record, ids, episodes, seed, on_episode)
     data = explanation_data(record, preset, chosen, evaluated, episodes, seed, dv, mv, mc)
-    if format == "json":
+    if output_format is TextOrJson.json:
         print_json(data)
         return
     out = stdout_console()

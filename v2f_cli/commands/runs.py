@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 import typer
 from rich.table import Table
 
 from v2f_cli.commands.console import print_json, stdout_console
 from v2f_cli.commands.errors import user_errors
-from v2f_cli.commands.options import RUNS_DIR
+from v2f_cli.commands.options import RunArg, RunsDir, TableOrJson, TableOrJsonFormat
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import list_runs, open_run, resolve_runs_dir, shown_status
 
@@ -37,13 +36,12 @@ def runs_table(records: list[RunRecord], runs_dir: Path) -> Table:
 @app.command("list")
 @user_errors
 def list_command(
-    runs_dir: Path | None = RUNS_DIR,
-    format: Literal["table", "json"] = typer.Option("table", "--format", help="table or json."),
+    runs_dir: RunsDir = None, output_format: TableOrJsonFormat = TableOrJson.table
 ) -> None:
     """A table of every run: id, env, algorithm, status, steps, created."""
     root = resolve_runs_dir(runs_dir)
     records = [record for _, record in list_runs(root)]
-    if format == "json":
+    if output_format is TableOrJson.json:
         print_json([r.model_dump(mode="json") | {"shown_status": shown_status(r)} for r in records])
         return
     stdout_console().print(runs_table(records, root))
@@ -51,10 +49,7 @@ def list_command(
 
 @app.command("show")
 @user_errors
-def show_command(
-    run: str = typer.Argument(..., help="Run id (in the runs dir) or path to a run folder."),
-    runs_dir: Path | None = RUNS_DIR,
-) -> None:
+def show_command(run: RunArg, runs_dir: RunsDir = None) -> None:
     """The full run record of one run, as JSON."""
     folder = open_run(run, resolve_runs_dir(runs_dir))
     record = folder.load()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Literal, get_args, get_origin
 
 import typer
 from rich.console import Console
@@ -13,18 +14,13 @@ from rich.table import Table
 
 from v2f_cli.commands.console import stdout_console
 from v2f_cli.commands.errors import user_errors
-from v2f_cli.commands.options import RUNS_DIR
-from v2f_cli.config import build_config, load_config_file
+from v2f_cli.commands.options import RunsDir
+from v2f_cli.config import TrainConfig, build_config, config_toml, load_config_file
 from v2f_cli.errors import EXIT_INTERRUPTED, UserError
-from v2f_cli.learn.session import (
-    StopFlag,
-    TrainingFailed,
-    reopen_run,
-    run_training,
-    start_run,
-)
-from v2f_cli.learn.trainer import Progress
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
+
+if TYPE_CHECKING:
+    from v2f_cli.learn.trainer import Progress
 
 
 def _fmt(values: list[float] | None, digits: int = 2) -> str:
@@ -63,66 +59,83 @@ def summary_table(record, folder_path) -> Table:
     if record.objective_scales:
         table.add_row("objective scales", _fmt(record.objective_scales, 4))
     s = record.summary
-    if s.get("ccs"):
-        table.add_row("CCS members", str(len(s["ccs"])))
-        for m in s["ccs"]:
-            mark = " (selected)" if m["snapshot"] == s["selected"] else ""
+    if s.ccs:
+        table.add_row("CCS members", str(len(s.ccs)))
+        for m in s.ccs:
+            mark = " (selected)" if m.snapshot == s.selected else ""
             table.add_row(
-                f"  {m['snapshot']}{mark}",
-                f"returns {_fmt(m['raw'])}  w {_fmt(m['weight'], 3)}  U {m['utility']:.2f}",
+                f"  {m.snapshot}{mark}",
+                f"returns {_fmt(m.raw)}  w {_fmt(m.weight, 3)}  U {m.utility:.2f}",
             )
-        if s.get("delta_r") is not None:
-            table.add_row("final Delta_r", f"{s['delta_r']:.4f}")
-    if s.get("selected"):
-        table.add_row("selected policy", s["selected"])
+        if s.delta_r is not None:
+            table.add_row("final Delta_r", f"{s.delta_r:.4f}")
+    if s.selected:
+        table.add_row("selected policy", s.selected)
     table.add_row("folder", str(folder_path))
     return table
 
 
+def setting_option(flag: str, name: str, help: str | None = None) -> typer.models.OptionInfo:
+    """An option that sets ``TrainConfig.<name>``: its help, choices and the default shown
+    come from the config model, so --help says what config.py says. The option's own
+    default stays None (not given), so a --config file can set it."""
+    field = TrainConfig.model_fields[name]
+    text = help or field.description or ""
+    choices = get_args(field.annotation) if get_origin(field.annotation) is Literal else ()
+    if field.default is not None:
+        text += f" \\[default: {field.default}]"
+    metavar = "[" + "|".join(choices) + "]" if choices else None
+    return typer.Option(flag, help=text, metavar=metavar, show_default=False)
+
+
 @user_errors
 def train(
-    env: str | None = typer.Argument(None, help="Environment preset, e.g. ant (see 'v2f envs')."),
-    algo: str | None = typer.Option(None, "--algo", help="ppo-ccs (default) or ppo."),
-    objective: str | None = typer.Option(
-        None, "--objective", help="For --algo ppo: an objective name, or 'env' (default)."
-    ),
-    weights: str | None = typer.Option(
-        None, "--weights", help="IORM rows by: marginal (default), corner or fixed."
-    ),
-    steps: int | None = typer.Option(None, "--steps", help="Total env steps (default 1000000)."),
-    envs: int | None = typer.Option(None, "--envs", help="Env copies (default 8)."),
-    num_steps: int | None = typer.Option(
-        None, "--num-steps", help="Steps per copy per iteration (default 2048)."
-    ),
-    seed: int | None = typer.Option(None, "--seed", help="Random seed (default 0)."),
-    engine: str | None = typer.Option(
-        None,
-        "--engine",
-        help="Env stepping: auto (default: envpool where possible, else sync), sync, subproc "
-        "or envpool.",
-    ),
-    prefer: str | None = typer.Option(
-        None,
-        "--prefer",
-        help="Picks the reported policy: env (default), an objective, or weights 'a,b,..'.",
-    ),
-    config: Path | None = typer.Option(None, "--config", help="TOML or JSON file of settings."),
-    resume: str | None = typer.Option(None, "--resume", help="Continue a stopped run (id/path)."),
-    runs_dir: Path | None = RUNS_DIR,
+    env: Annotated[
+        str | None,
+        typer.Argument(help="Environment preset, e.g. ant (see 'v2f envs').", show_default=False),
+    ] = None,
+    algo: Annotated[str | None, setting_option("--algo", "algo")] = None,
+    objective: Annotated[str | None, setting_option("--objective", "objective")] = None,
+    weights: Annotated[str | None, setting_option("--weights", "weights")] = None,
+    steps: Annotated[int | None, setting_option("--steps", "steps")] = None,
+    envs: Annotated[int | None, setting_option("--envs", "num_envs")] = None,
+    num_steps: Annotated[int | None, setting_option("--num-steps", "num_steps")] = None,
+    seed: Annotated[int | None, setting_option("--seed", "seed")] = None,
+    engine: Annotated[str | None, setting_option("--engine", "engine")] = None,
+    prefer: Annotated[str | None, setting_option("--prefer", "prefer")] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config",
+            help="TOML or JSON file of settings; --print-config writes one with every key.",
+            show_default=False,
+        ),
+    ] = None,
+    print_config: Annotated[
+        bool,
+        typer.Option(
+            "--print-config",
+            help="Print every setting as a TOML file for --config (the defaults, or the "
+            "values the other options resolve to) and exit without training.",
+        ),
+    ] = False,
+    resume: Annotated[
+        str | None,
+        typer.Option("--resume", help="Continue a stopped run (id/path).", show_default=False),
+    ] = None,
+    runs_dir: RunsDir = None,
 ) -> None:
     """Train PPO_CCS (one actor, a critic per objective, IORM rows set by AOLS) or PPO."""
     root = resolve_runs_dir(runs_dir)
     out = stdout_console()
+    cfg = None
     if resume is not None:
         given = [env, algo, objective, weights, steps, envs, num_steps, seed, prefer, config]
         given.append(engine)
-        if any(x is not None for x in given):
+        if any(x is not None for x in given) or print_config:
             raise UserError("--resume takes the run's own settings; give no other options")
-        folder = open_run(resume, root)
-        trainer = reopen_run(folder)
-        resumed = True
     else:
-        if env is None:
+        if env is None and not print_config:
             raise UserError("name an environment, e.g. 'v2f train ant' (see 'v2f envs')")
         values = load_config_file(config) if config is not None else {}
         cli = {
@@ -139,6 +152,17 @@ def train(
         }
         values |= {k: v for k, v in cli.items() if v is not None}
         cfg = build_config(values)
+        if print_config:
+            sys.stdout.write(config_toml(cfg))
+            return
+    # Training needs torch and the simulators: they load from here on, not at start-up.
+    from v2f_cli.learn.session import StopFlag, TrainingFailed, reopen_run, run_training, start_run
+
+    if cfg is None:
+        folder = open_run(resume, root)
+        trainer = reopen_run(folder)
+        resumed = True
+    else:
         folder, trainer = start_run(cfg, root)
         resumed = False
     record = folder.load()

@@ -22,7 +22,7 @@ Three things EnvPool does differently are undone here:
 
 What it cannot do is restore a simulator's state. A checkpoint records only
 how many steps were taken; resuming restarts every copy from a fresh episode
-seeded from that count (the sync and subproc engines resume bit for bit).
+seeded from that count (the sync engine resumes bit for bit).
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ import importlib.util
 import gymnasium as gym
 import numpy as np
 
+from v2f_cli.envs.interface import EpisodeTracker, StepResult
 from v2f_cli.envs.presets import EnvPreset
-from v2f_cli.envs.vector import EpisodeTracker, StepResult
 
 INSTALL_HINT = "install the 'fast' extra: pip install 'v2f[fast]'"
 #: Far beyond any preset's limit, so that EnvPool itself never truncates.
@@ -68,7 +68,7 @@ def envpool_mismatch() -> str | None:
 
 
 class EnvPoolVectorEnv:
-    """N copies of a preset in one EnvPool; the interface of VectorRewardEnv."""
+    """N copies of a preset in one EnvPool (a :class:`~v2f_cli.envs.interface.VectorEnv`)."""
 
     def __init__(self, preset: EnvPreset, num_envs: int, threads: int = 2):
         if preset.envpool is None:
@@ -89,16 +89,24 @@ class EnvPoolVectorEnv:
         self.info_keys = self.spec.info_keys or preset.info_keys
         if len(self.info_keys) != len(preset.info_keys):
             raise ValueError(f"preset {preset.name!r}: envpool.info_keys must match info_keys")
-        self.obs_dim = self.spec.obs_dim or int(np.prod(space.shape))
+        self._obs_dim = self.spec.obs_dim or int(np.prod(space.shape))
         self.single_observation_space = gym.spaces.Box(
-            space.low.reshape(-1)[: self.obs_dim].astype(np.float32),
-            space.high.reshape(-1)[: self.obs_dim].astype(np.float32),
+            space.low.reshape(-1)[: self._obs_dim].astype(np.float32),
+            space.high.reshape(-1)[: self._obs_dim].astype(np.float32),
             dtype=np.float32,
         )
         self.single_action_space = self._pool.action_space
-        self._obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
+        self._obs = np.zeros((num_envs, self._obs_dim), dtype=np.float32)
         self._ids = np.arange(num_envs)
         self._needs_reset = True
+
+    @property
+    def obs_dim(self) -> int:
+        return self._obs_dim
+
+    @property
+    def observations(self) -> np.ndarray:
+        return self._obs.copy()
 
     def _make(self, seed: int):
         import envpool
@@ -119,7 +127,7 @@ class EnvPoolVectorEnv:
         )
 
     def _keep(self, obs: np.ndarray) -> np.ndarray:
-        return obs.reshape(obs.shape[0], -1)[:, : self.obs_dim]
+        return obs.reshape(obs.shape[0], -1)[:, : self._obs_dim]
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Start every copy afresh; with a seed, copy i is seeded with seed + i."""
@@ -146,7 +154,7 @@ class EnvPoolVectorEnv:
         scalar = np.asarray(reward, np.float64)
         terminated = np.asarray(terminated, bool)
         # Gymnasium's TimeLimit: truncated at the limit, whether or not it also terminated.
-        truncated = self.tracker.length + 1 >= self.time_limit
+        truncated = self.tracker.truncated(self.time_limit)
         final_obs = self._keep(obs).astype(np.float32, copy=True)
         self._obs[:] = final_obs
         done = np.flatnonzero(terminated | truncated)

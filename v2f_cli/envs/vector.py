@@ -1,11 +1,14 @@
-"""Step several copies of an environment and hand back reward vectors.
+"""The ``sync`` engine: the copies stepped in a loop in this process, with reward vectors.
 
 Gymnasium 1.x vector envs reset a finished copy on the *next* step, which puts
 a dummy transition (reward 0) into the rollout. This stepper resets a finished
-copy in the *same* step instead: the learner gets the real last transition, the
-true final observation (to bootstrap a truncated episode from) and the first
-observation of the next episode, and never a dummy. Termination and truncation
-stay distinct.
+copy in the *same* step instead (the :class:`~v2f_cli.envs.interface.VectorEnv`
+contract).
+
+It steps each copy's ``env.unwrapped`` and keeps the time limit itself, as the
+envpool engine does: ``gym.make``'s wrappers (TimeLimit, OrderEnforcing, the
+passive checker) change no number, and a copy restored from a checkpoint then
+needs no wrapper's private flags set to be stepped without a reset.
 
 A plain loop over copies: measured on Ant-v5, gymnasium's SyncVectorEnv is a
 loop too and AsyncVectorEnv was slower on two cores.
@@ -13,11 +16,10 @@ loop too and AsyncVectorEnv was slower on two cores.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import gymnasium as gym
 import numpy as np
 
+from v2f_cli.envs.interface import EpisodeTracker, StepResult
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.toy import ToyTradeoffEnv
 
@@ -39,97 +41,32 @@ def reward_vector(preset: EnvPreset, reward, info: dict) -> np.ndarray:
     return np.array([float(info[k]) for k in preset.info_keys], dtype=np.float64)
 
 
-@dataclass
-class Episode:
-    """One finished episode of one copy."""
-
-    env_index: int
-    returns: np.ndarray  # (I,) undiscounted per-objective return
-    scalar_return: float  # the env's own scalar reward, summed
-    length: int
-    terminated: bool
-
-
-@dataclass
-class StepResult:
-    obs: np.ndarray  # (N, D) next observation; the new episode's first one where done
-    rewards: np.ndarray  # (N, I)
-    scalar_rewards: np.ndarray  # (N,)
-    terminated: np.ndarray  # (N,) bool
-    truncated: np.ndarray  # (N,) bool
-    final_obs: np.ndarray  # (N, D) the true last observation (== obs where not done)
-    episodes: list[Episode] = field(default_factory=list)
-
-
-class EpisodeTracker:
-    """Running per-copy returns and lengths; hands back each episode as it ends."""
-
-    def __init__(self, num_envs: int, n_objectives: int):
-        self.returns = np.zeros((num_envs, n_objectives))
-        self.scalar = np.zeros(num_envs)
-        self.length = np.zeros(num_envs, dtype=np.int64)
-
-    def clear(self) -> None:
-        self.returns[:] = 0.0
-        self.scalar[:] = 0.0
-        self.length[:] = 0
-
-    def record(
-        self,
-        rewards: np.ndarray,
-        scalar: np.ndarray,
-        terminated: np.ndarray,
-        truncated: np.ndarray,
-    ) -> list[Episode]:
-        """Add one step of every copy; the episodes that ended in it, with their totals."""
-        self.returns += rewards
-        self.scalar += scalar
-        self.length += 1
-        episodes = []
-        for i in np.flatnonzero(terminated | truncated):
-            episodes.append(
-                Episode(
-                    int(i),
-                    self.returns[i].copy(),
-                    float(self.scalar[i]),
-                    int(self.length[i]),
-                    bool(terminated[i]),
-                )
-            )
-            self.returns[i] = 0.0
-            self.scalar[i] = 0.0
-            self.length[i] = 0
-        return episodes
-
-    def get_state(self) -> dict:
-        return {
-            "ep_returns": self.returns.tolist(),
-            "ep_scalar": self.scalar.tolist(),
-            "ep_length": self.length.tolist(),
-        }
-
-    def set_state(self, state: dict) -> None:
-        self.returns[:] = np.asarray(state["ep_returns"])
-        self.scalar[:] = np.asarray(state["ep_scalar"])
-        self.length[:] = np.asarray(state["ep_length"])
-
-
 class VectorRewardEnv:
     """N copies of one preset, reset in the same step as they finish."""
 
     def __init__(self, preset: EnvPreset, num_envs: int):
         self.preset = preset
         self.num_envs = num_envs
-        self.envs = [make_single_env(preset) for _ in range(num_envs)]
-        self.single_observation_space = self.envs[0].observation_space
-        self.single_action_space = self.envs[0].action_space
+        self._wrapped = [make_single_env(preset) for _ in range(num_envs)]
+        self._envs = [env.unwrapped for env in self._wrapped]
+        spec = self._wrapped[0].spec
+        self.time_limit = None if spec is None else spec.max_episode_steps
+        self.single_observation_space = self._wrapped[0].observation_space
+        self.single_action_space = self._wrapped[0].action_space
         self.n_objectives = preset.n_objectives
-        obs_dim = int(np.prod(self.single_observation_space.shape))
-        self._obs = np.zeros((num_envs, obs_dim), dtype=np.float32)
+        self._obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
         self.tracker = EpisodeTracker(num_envs, self.n_objectives)
 
+    @property
+    def obs_dim(self) -> int:
+        return int(np.prod(self.single_observation_space.shape))
+
+    @property
+    def observations(self) -> np.ndarray:
+        return self._obs.copy()
+
     def reset(self, seed: int | None = None) -> np.ndarray:
-        for i, env in enumerate(self.envs):
+        for i, env in enumerate(self._envs):
             obs, _ = env.reset(seed=None if seed is None else seed + i)
             self._obs[i] = np.ravel(obs)
         self.tracker.clear()
@@ -140,15 +77,16 @@ class VectorRewardEnv:
         rewards = np.zeros((n, self.n_objectives))
         scalar = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
+        truncated = self.tracker.truncated(self.time_limit)
         final_obs = np.empty_like(self._obs)
-        for i, env in enumerate(self.envs):
+        for i, env in enumerate(self._envs):
             obs, r, term, trunc, info = env.step(actions[i])
             rewards[i] = reward_vector(self.preset, r, info)
             scalar[i] = float(np.sum(r)) if self.preset.source == "mo-gymnasium" else float(r)
-            terminated[i], truncated[i] = bool(term), bool(trunc)
+            terminated[i] = bool(term)
+            truncated[i] |= bool(trunc)
             final_obs[i] = np.ravel(obs)
-            if term or trunc:
+            if terminated[i] or truncated[i]:
                 obs, _ = env.reset()
             self._obs[i] = np.ravel(obs)
         episodes = self.tracker.record(rewards, scalar, terminated, truncated)
@@ -163,35 +101,23 @@ class VectorRewardEnv:
         return {
             "obs": self._obs.tolist(),
             **self.tracker.get_state(),
-            "envs": [_single_env_state(env) for env in self.envs],
+            "envs": [_single_env_state(env) for env in self._envs],
         }
 
     def set_state(self, state: dict) -> None:
         self._obs[:] = np.asarray(state["obs"], dtype=np.float32)
         self.tracker.set_state(state)
-        for env, s in zip(self.envs, state["envs"], strict=True):
+        for env, s in zip(self._envs, state["envs"], strict=True):
             _set_single_env_state(env, s)
 
     def close(self) -> None:
-        for env in self.envs:
+        for env in self._wrapped:
             env.close()
 
 
-def _time_limit(env: gym.Env):
-    while isinstance(env, gym.Wrapper):
-        if isinstance(env, gym.wrappers.TimeLimit):
-            return env
-        env = env.env
-    return None
-
-
-def _single_env_state(env: gym.Env) -> dict:
-    """Simulator, RNG and time-limit state of one copy (MuJoCo or the toy task)."""
-    base = env.unwrapped
+def _single_env_state(base: gym.Env) -> dict:
+    """Simulator and RNG state of one (unwrapped) copy: MuJoCo or the toy task."""
     state: dict = {"rng": base.np_random.bit_generator.state}
-    limit = _time_limit(env)
-    if limit is not None:
-        state["elapsed"] = limit._elapsed_steps
     if isinstance(base, ToyTradeoffEnv):
         state["toy"] = base.get_state()
     elif hasattr(base, "data") and hasattr(base, "model"):
@@ -210,24 +136,10 @@ def _single_env_state(env: gym.Env) -> dict:
     return state
 
 
-def _set_single_env_state(env: gym.Env, state: dict) -> None:
-    base = env.unwrapped
+def _set_single_env_state(base: gym.Env, state: dict) -> None:
+    # The time limit's count is the tracker's episode length (restored with it);
+    # checkpoints from before kept an "elapsed" entry here, which equals it.
     base.np_random.bit_generator.state = state["rng"]
-    # A restored copy is mid-episode and may never have been reset in this process:
-    # OrderEnforcing must not demand a reset (it raised ResetNeeded on resuming any
-    # gym.make env), and the passive checker's first-step check, which compares with
-    # the reset's data, has nothing to compare with (the original run did it).
-    wrapper = env
-    while isinstance(wrapper, gym.Wrapper):
-        if isinstance(wrapper, gym.wrappers.OrderEnforcing):
-            wrapper._has_reset = True
-        if isinstance(wrapper, gym.wrappers.PassiveEnvChecker):
-            wrapper.checked_step = True
-            wrapper.checked_data_reuse = True
-        wrapper = wrapper.env
-    limit = _time_limit(env)
-    if limit is not None and "elapsed" in state:
-        limit._elapsed_steps = state["elapsed"]
     if "toy" in state:
         base.set_state(state["toy"])
     elif "mujoco" in state:

@@ -1,4 +1,4 @@
-"""Running statistics for observation normalisation and per-objective reward scaling.
+"""Running statistics: observation normalisation, and the objective scales' estimate.
 
 All statistics are numpy float64 (float32 loses digits of a mean after a few
 million samples). ``state_dict()`` holds only plain lists, floats and bools,
@@ -89,9 +89,6 @@ class ObsNormalizer:
     def freeze(self) -> None:
         self.frozen = True
 
-    def unfreeze(self) -> None:
-        self.frozen = False
-
     def normalize(self, obs: Any, update: bool) -> np.ndarray:
         """Normalise a batch (B, *shape) or one observation (*shape); float32 out.
 
@@ -119,103 +116,30 @@ class ObsNormalizer:
         self.frozen = bool(state["frozen"])
 
 
-class RewardScaler:
-    """Per-objective PPO reward scaling.
+def discounted_return_std(
+    rewards: np.ndarray, done: np.ndarray, gamma: float, eps: float = 1e-8
+) -> np.ndarray:
+    """Per-objective std of the running discounted return over a (T, N, I) rollout.
 
-    Each env keeps a running discounted return per objective,
-    ``G <- gamma * G + r``, reset to 0 after a step with ``done`` (the next
-    reward belongs to a new episode, whether the last one terminated or was
-    truncated). Reward component i is divided by the standard deviation of
-    G_i, so objectives on wildly different scales (Ant's survive ~1 per step,
-    contact ~1e-3) reach the critics on comparable scales. The mean is not
-    subtracted: that would change which behaviour is rewarded.
-
-    The scaling is per objective and independent: objective j's rewards never
-    change objective i's scale. It reshapes the learning signal only; logged
-    returns, the CCS and explanations use raw rewards.
+    Each copy keeps ``G <- gamma * G + r``, reset to 0 after a step with
+    ``done`` (the next reward belongs to a new episode, whether the last one
+    terminated or was truncated); every step's G of every copy enters one
+    :class:`RunningMeanStd` per objective. Returns ``sqrt(var + eps)``, (I,).
+    Objective j's rewards never change objective i's figure. The learner
+    divides reward component i by it, once, so that objectives on wildly
+    different scales (Ant's survive ~1 per step, contact ~1e-3) mean something
+    to a weight; logged returns, the CCS and explanations stay raw.
     """
-
-    def __init__(
-        self,
-        n_objectives: int,
-        gamma: float,
-        eps: float = 1e-8,
-        clip: float | None = None,
-    ):
-        if not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
-        self.n_objectives = int(n_objectives)
-        self.gamma = float(gamma)
-        self.eps = float(eps)
-        self.clip = None if clip is None else float(clip)
-        self.rms = RunningMeanStd((self.n_objectives,))
-        self.returns: np.ndarray | None = None  # (N, I), created on first call
-        self.frozen = False
-
-    def freeze(self) -> None:
-        self.frozen = True
-
-    def unfreeze(self) -> None:
-        self.frozen = False
-
-    def reset(self) -> None:
-        """Forget the per-env return traces (for example after the envs were reset)."""
-        self.returns = None
-
-    @property
-    def std(self) -> np.ndarray:
-        """The current divisor per objective, (I,)."""
-        return np.sqrt(self.rms.var + self.eps)
-
-    def scale(self, rewards: Any, done: Any, update: bool = True) -> np.ndarray:
-        """Scale one vector step's rewards (N, I); ``done`` is (N,) bool. float32 out.
-
-        ``update=False`` (or a frozen scaler) scales with the current statistics
-        and leaves everything, the return traces included, untouched.
-        """
-        r = np.asarray(rewards, dtype=np.float64)
-        d = np.asarray(done, dtype=bool)
-        if r.ndim != 2 or r.shape[1] != self.n_objectives:
-            raise ValueError(f"rewards must be (N, {self.n_objectives}), got shape {r.shape}")
-        if d.shape != r.shape[:1]:
-            raise ValueError(f"done must be ({r.shape[0]},), got shape {d.shape}")
-        if update and not self.frozen:
-            if self.returns is None:
-                self.returns = np.zeros_like(r)
-            elif self.returns.shape != r.shape:
-                raise ValueError(
-                    f"scaler tracks {self.returns.shape[0]} envs, got rewards for {r.shape[0]}; "
-                    "call reset() when the number of envs changes"
-                )
-            self.returns = self.gamma * self.returns + r
-            self.rms.update(self.returns)
-            self.returns[d] = 0.0
-        out = r / self.std
-        if self.clip is not None:
-            out = np.clip(out, -self.clip, self.clip)
-        return out.astype(np.float32)
-
-    def state_dict(self) -> dict[str, Any]:
-        return {
-            "n_objectives": self.n_objectives,
-            "gamma": self.gamma,
-            "eps": self.eps,
-            "clip": self.clip,
-            "rms": self.rms.state_dict(),
-            "returns": None if self.returns is None else self.returns.tolist(),
-            "frozen": self.frozen,
-        }
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        if int(state["n_objectives"]) != self.n_objectives:
-            raise ValueError(
-                f"scaler state is for {state['n_objectives']} objectives, "
-                f"this one has {self.n_objectives}"
-            )
-        self.gamma = float(state["gamma"])
-        self.eps = float(state["eps"])
-        self.clip = None if state["clip"] is None else float(state["clip"])
-        self.rms.load_state_dict(state["rms"])
-        ret = state["returns"]
-        self.returns = None if ret is None else np.asarray(ret, np.float64)
-        self.frozen = bool(state["frozen"])
+    r = np.asarray(rewards, dtype=np.float64)
+    d = np.asarray(done, dtype=bool)
+    if r.ndim != 3 or d.shape != r.shape[:2]:
+        raise ValueError(f"rewards must be (T, N, I) and done (T, N), got {r.shape}, {d.shape}")
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+    rms = RunningMeanStd((r.shape[2],))
+    returns = np.zeros(r.shape[1:])
+    for t in range(r.shape[0]):
+        returns = gamma * returns + r[t]
+        rms.update(returns)
+        returns[d[t]] = 0.0
+    return np.sqrt(rms.var + eps)

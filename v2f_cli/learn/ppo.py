@@ -24,6 +24,7 @@ import torch
 from v2f_cli.config import PPOConfig
 from v2f_cli.learn.gae import scalarize
 from v2f_cli.learn.networks import ActorCritic
+from v2f_cli.learn.records import PPOStats
 
 
 class NonFiniteError(Exception):
@@ -67,6 +68,15 @@ def explained_variance(pred: torch.Tensor, target: torch.Tensor) -> list[float]:
     ]
 
 
+@dataclass(frozen=True)
+class PPOUpdate:
+    """An update's statistics, and how much of it ran."""
+
+    stats: PPOStats
+    minibatches: int  # optimizer steps applied
+    early_stopped: bool  # stopped by target_kl
+
+
 def _check_batch(batch: RolloutBatch, weight: torch.Tensor, n_objectives: int) -> None:
     b = len(batch)
     if b == 0:
@@ -105,7 +115,7 @@ def ppo_update(
     weight: torch.Tensor,
     cfg: PPOConfig,
     generator: torch.Generator,
-) -> dict:
+) -> PPOUpdate:
     """Run ``cfg.epochs`` passes of minibatch PPO over ``batch`` under weight ``weight``.
 
     Minibatches are slices of one ``torch.randperm`` per epoch drawn from
@@ -118,12 +128,9 @@ def ppo_update(
         ValueError: shapes disagree or ``weight`` is not on the simplex.
 
     Returns:
-        Python floats (means over the minibatches that were applied):
-        ``policy_loss``, ``value_loss`` (the sum over objectives),
-        ``value_loss_per_objective`` (list of I), ``entropy``, ``approx_kl``
-        (the (ratio - 1) - log ratio estimator), ``clip_fraction``,
-        ``explained_variance`` (list of I, rollout values against returns),
-        plus ``grad_norm``, ``n_minibatches`` applied and ``early_stopped``.
+        The :class:`~v2f_cli.learn.records.PPOStats` (means over the minibatches
+        that were applied), how many were applied, and whether ``target_kl``
+        stopped the update early.
     """
     n_obj = model.n_objectives
     weight = weight.to(device=batch.advantages.device, dtype=batch.advantages.dtype)
@@ -203,13 +210,14 @@ def ppo_update(
     _check_finite_params(model)
 
     denom = max(applied, 1)
-    stats: dict = dict(zip(names, (sums / denom).tolist(), strict=True))
-    stats["value_loss_per_objective"] = (vloss_sum / denom).tolist()
-    stats["grad_norm"] = grad_norm_sum / denom
-    stats["explained_variance"] = explained_variance(batch.values, batch.returns)
-    stats["n_minibatches"] = applied
-    stats["early_stopped"] = early_stopped
-    return stats
+    means = dict(zip(names, (sums / denom).tolist(), strict=True))
+    stats = PPOStats(
+        **means,
+        value_loss_per_objective=(vloss_sum / denom).tolist(),
+        grad_norm=grad_norm_sum / denom,
+        explained_variance=explained_variance(batch.values, batch.returns),
+    )
+    return PPOUpdate(stats, applied, early_stopped)
 
 
 def _clip_gradients(model: ActorCritic, cfg: PPOConfig) -> float:

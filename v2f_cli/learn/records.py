@@ -1,12 +1,21 @@
 """What the learner writes to the run log, one pydantic model per topic.
 
+The models are the types that cross the layers: :func:`~v2f_cli.learn.ppo.ppo_update`
+returns :class:`PPOStats`, AOLS's :meth:`~v2f_cli.ccs.aols.AOLS.summary` returns an
+:class:`~v2f_cli.ccs.aols.AolsSummary`, and the records extend them, so a field
+reaches the log, and the reports that read it back, by its declaration alone.
+
 Timing fields (``steps_per_second``, ``wall_seconds``) are the only ones that
 differ between two runs with the same seed; determinism tests leave them out.
 """
 
 from __future__ import annotations
 
+from pydantic import BaseModel
+
+from v2f_cli.ccs.aols import AolsMember, AolsSummary
 from v2f_cli.registry.mcap_log import Record
+from v2f_cli.registry.run_record import CcsPolicy
 
 TOPIC_UPDATE = "/train/update"
 TOPIC_EPISODE = "/train/episode"
@@ -14,42 +23,28 @@ TOPIC_IORM = "/iorm"
 TOPIC_CCS = "/ccs"
 TOPIC_EVAL = "/eval"
 TIMING_FIELDS = ("steps_per_second", "wall_seconds")
-#: The PPO statistics an UpdateRecord carries, as ppo_update returns them.
-UPDATE_STATS = (
-    "policy_loss",
-    "value_loss",
-    "value_loss_per_objective",
-    "entropy",
-    "approx_kl",
-    "clip_fraction",
-    "explained_variance",
-    "grad_norm",
-)
-#: The AOLS summary fields a CcsRecord carries, as AOLS.summary() names them.
-CCS_SUMMARY = (
-    "members",
-    "corner_weights",
-    "improvements",
-    "marginal_weight",
-    "delta_max",
-    "delta_r",
-    "converged",
-)
 
 
-class UpdateRecord(Record):
+class PPOStats(BaseModel):
+    """What one PPO update measured: means over the minibatches that were applied."""
+
+    policy_loss: float
+    value_loss: float  # summed over objectives
+    value_loss_per_objective: list[float]
+    entropy: float
+    approx_kl: float  # the (ratio - 1) - log ratio estimator
+    clip_fraction: float
+    explained_variance: list[float]  # per objective, rollout values against returns
+    grad_norm: float  # before clipping
+
+
+class UpdateRecord(Record, PPOStats):
+    """``/train/update``: one iteration's PPO statistics and where in the schedule it was."""
+
     iteration: int
     phase: int
     segment: int
     weight: list[float]
-    policy_loss: float
-    value_loss: float
-    value_loss_per_objective: list[float]
-    entropy: float
-    approx_kl: float
-    clip_fraction: float
-    explained_variance: list[float]
-    grad_norm: float
     steps_per_second: float
     wall_seconds: float
 
@@ -68,7 +63,15 @@ class IormRecord(Record):
     W: list[list[float]]
 
 
-class CcsRecord(Record):
+class CcsRecordMember(AolsMember):
+    """A member of S in the log: AOLS's id and normalised value, the learner's policy."""
+
+    label: CcsPolicy
+
+
+class CcsRecord(Record, AolsSummary):
+    """``/ccs``: a segment's measured value, whether it entered S, and AOLS's state after."""
+
     phase: int
     segment: int
     episodes: int
@@ -77,13 +80,7 @@ class CcsRecord(Record):
     measured_raw: list[float]
     entered: bool
     snapshot: str | None
-    members: list[dict]
-    corner_weights: list[list[float]]
-    improvements: list[float | None]
-    marginal_weight: list[float] | None
-    delta_max: float | None
-    delta_r: float | None
-    converged: bool
+    members: list[CcsRecordMember]
 
 
 class EvalRecord(Record):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from v2f_cli.envs.vector import Episode, VectorRewardEnv
+from v2f_cli.envs.interface import Episode, VectorEnv
 from v2f_cli.learn.networks import ActorCritic
 from v2f_cli.learn.normalize import ObsNormalizer
 
@@ -37,7 +37,7 @@ class RolloutCollector:
 
     def __init__(
         self,
-        env: VectorRewardEnv,
+        env: VectorEnv,
         obs_norm: ObsNormalizer | None,
         num_steps: int,
     ):
@@ -45,7 +45,7 @@ class RolloutCollector:
         self.obs_norm = obs_norm
         self.num_steps = num_steps
         n, i = env.num_envs, env.n_objectives
-        obs_dim = env._obs.shape[1]
+        obs_dim = env.obs_dim
         act_shape = env.single_action_space.shape
         t = num_steps
         self.buf = Rollout(
@@ -71,7 +71,7 @@ class RolloutCollector:
 
     def resume(self) -> None:
         """Continue from the env's restored state (after ``env.set_state``)."""
-        self.obs = self.env._obs.copy()
+        self.obs = self.env.observations
         self.obs_counted = True
 
     def _normalize(self, obs: np.ndarray, update: bool) -> np.ndarray:

@@ -1,15 +1,35 @@
-"""Paper Algorithm 3's outer loops made concrete: phases of segments of iterations.
+"""Weight schedules: who decides each segment's weight, and what is learned from its result.
 
-The budget (in PPO iterations) is split into I phases, one per objective, by
-``phase_shares``. Each phase is split into ``segments_per_phase`` segments of
-near-equal length; AOLS picks one weight per segment.
+Paper Algorithm 3's outer loops made concrete. The budget (in PPO iterations)
+is split into segments; at a segment's start the schedule gives the weight w
+(on normalised objectives) that PPO scalarizes the advantages with, and at its
+end it receives the value vector measured there. The trainer runs the same
+loop for every method; the method is the schedule:
+
+* :class:`FixedWeight`, single-objective PPO: one segment, one weight (e_k, or
+  the env's own reward, which is w proportional to the objective scales);
+* :class:`AolsSchedule`, PPO_CCS: one phase per objective, each a run of
+  ``segments_per_phase`` segments; AOLS sets row i of the IORM W inside R_i at
+  each segment start and adds the measured vector to S at its end.
+
+A schedule's state (``state_dict``/``load_state_dict``) is JSON-able and part
+of the trainer's checkpoint.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
+
+from v2f_cli.ccs.aols import AOLS, AolsSummary
+from v2f_cli.ccs.region import dominance_region
+from v2f_cli.registry.run_record import CcsPolicy
+
+#: The optimistic bound caps each objective at the best value seen plus this share
+#: of the spread seen (DESIGN.md: "the best seen plus a margin").
+V_MAX_MARGIN = 0.25
 
 
 @dataclass(frozen=True)
@@ -18,6 +38,59 @@ class Segment:
     objective: int  # the objective whose region this phase trains in
     index: int  # global segment number, 0-based
     iterations: int
+
+
+@dataclass(frozen=True)
+class SegmentResult:
+    """What a schedule made of a segment's measured value."""
+
+    entered: bool  # the value entered S: its policy is saved as ``snapshot``
+    snapshot: str
+    summary: AolsSummary  # AOLS's state after the value was added
+
+
+@dataclass(frozen=True)
+class Front:
+    """The schedule's CCS as it stands: S's policies, the IORM, AOLS's last Delta."""
+
+    members: list[CcsPolicy] = field(default_factory=list)
+    W: np.ndarray | None = None
+    delta_max: float | None = None
+    delta_r: float | None = None
+
+
+class WeightSchedule(Protocol):
+    """What the trainer asks of a method (see the module docstring)."""
+
+    segments: list[Segment]
+
+    def describe(self, seg: Segment) -> str:
+        """What the segment trains for, as the progress display names it."""
+        ...
+
+    def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
+        """The weight (on the simplex, normalised objectives) to train ``seg`` under."""
+        ...
+
+    def end_segment(
+        self, seg: Segment, weight: np.ndarray, raw: np.ndarray, value: np.ndarray
+    ) -> SegmentResult | None:
+        """Receive the raw and normalised values measured at the end of ``seg``;
+        None when the schedule keeps no CCS."""
+        ...
+
+    def iorm(self) -> np.ndarray | None:
+        """The IORM W to log after every iteration, or None (no IORM)."""
+        ...
+
+    def front(self) -> Front: ...
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> None: ...
+
+
+# ---------------------------------------------------------------- the plan
 
 
 def split_evenly(total: int, parts: int) -> list[int]:
@@ -46,3 +119,113 @@ def plan_segments(
         for n in split_evenly(iters, segments_per_phase):
             segments.append(Segment(phase, objective, len(segments), n))
     return segments
+
+
+# ---------------------------------------------------------------- single-objective PPO
+
+
+class FixedWeight:
+    """Single-objective PPO: the whole budget is one segment under one weight."""
+
+    def __init__(self, iterations: int, objective: int | None, label: str):
+        self.segments = [Segment(0, 0, 0, iterations)]
+        self.objective = objective  # None: the env's own scalar reward
+        self.label = label
+
+    def describe(self, seg: Segment) -> str:
+        return self.label
+
+    def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
+        if self.objective is None:
+            w = np.asarray(scales, dtype=float)  # sum_i r_i = sum_i s_i (r_i / s_i)
+            return w / w.sum()
+        w = np.zeros(len(scales))
+        w[self.objective] = 1.0
+        return w
+
+    def end_segment(self, seg, weight, raw, value) -> None:
+        return None
+
+    def iorm(self) -> None:
+        return None
+
+    def front(self) -> Front:
+        return Front()
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+
+# ---------------------------------------------------------------- PPO_CCS
+
+
+def optimistic_caps(values: np.ndarray) -> np.ndarray:
+    """Per-objective v_max from every value measured so far."""
+    best, worst = values.max(axis=0), values.min(axis=0)
+    spread = np.maximum(best - worst, 0.1 * np.abs(best))
+    return best + V_MAX_MARGIN * np.maximum(spread, 1e-3)
+
+
+class AolsSchedule:
+    """PPO_CCS: phases of segments; AOLS sets W[i] at each segment start (paper Alg. 3).
+
+    ``mode``: ``marginal`` (AOLS, the paper's method), ``corner`` (the corner
+    weights in turn, no optimistic bound) or ``fixed`` (W stays the identity).
+    """
+
+    def __init__(
+        self,
+        segments: list[Segment],
+        objective_names: list[str],
+        mode: str,
+        epsilon: float,
+    ):
+        self.segments = segments
+        self.names = objective_names
+        self.n = len(objective_names)
+        self.mode = mode
+        self.aols = AOLS(self.n, epsilon=epsilon, mode="corner" if mode == "corner" else "marginal")
+        self.W = np.eye(self.n)
+
+    def describe(self, seg: Segment) -> str:
+        return self.names[seg.objective]
+
+    def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
+        """Row W[i] for phase i's objective: AOLS inside R_i (first e_i, then the
+        marginal weight; a converged phase keeps its last weight)."""
+        i = seg.objective
+        if self.mode == "fixed":
+            return self.W[i].copy()
+        self.aols.set_region(dominance_region(i, self.n))
+        w = self.aols.next_weight()
+        if w is not None:
+            self.W[i] = w
+        return self.W[i].copy()
+
+    def end_segment(
+        self, seg: Segment, weight: np.ndarray, raw: np.ndarray, value: np.ndarray
+    ) -> SegmentResult:
+        snapshot = f"seg{seg.index:03d}"
+        policy = CcsPolicy(snapshot=snapshot, raw=raw.tolist(), weight=weight.tolist())
+        # AOLS keeps labels as plain JSON data (its state is serialised as such).
+        entered = self.aols.add_solution(weight, value, label=policy.model_dump())
+        self.aols.set_v_max(optimistic_caps(np.array([e.value for e in self.aols.explored])))
+        return SegmentResult(entered, snapshot, self.aols.summary())
+
+    def iorm(self) -> np.ndarray:
+        return self.W
+
+    def front(self) -> Front:
+        members = [CcsPolicy.model_validate(m.label) for m in self.aols.members]
+        s = self.aols.summary()
+        return Front(members, self.W.copy(), s.delta_max, s.delta_r)
+
+    def state_dict(self) -> dict:
+        return {"W": self.W.tolist(), "aols": self.aols.to_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.W = np.asarray(state["W"], dtype=float)
+        self.aols = AOLS.from_dict(state["aols"])

@@ -18,33 +18,44 @@ import numpy as np
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.learn.evaluate import run_episodes
 from v2f_cli.learn.snapshots import load_snapshot
+from v2f_cli.registry.run_record import CcsMember, CcsPolicy
 
 #: Episodes used for selection start at this seed; `v2f eval` starts at 0.
 SELECTION_SEED = 10_000
 
 
-def select_member(
-    members: list[dict],
+def rank_members(
+    members: list[CcsPolicy],
     preference: np.ndarray,
     preset: EnvPreset,
     policies: Path,
     by: str,
     episodes: int,
-) -> str:
-    """Fill each member's utilities and return the selected snapshot id.
-
-    Each member dict has ``snapshot`` and ``raw`` (training returns); this adds
-    ``utility_training`` and, when selecting by evaluation, ``selection_returns``
-    and ``utility_selection``; ``utility`` is the one the choice used.
-    """
+) -> list[CcsMember]:
+    """Each member with its utilities under ``preference``: of the training values,
+    and, when selecting by evaluation, of ``episodes`` held-out deterministic replays;
+    ``utility`` is the one the choice uses."""
+    ranked = []
     for m in members:
-        m["utility_training"] = float(preference @ np.asarray(m["raw"]))
-        m["utility"] = m["utility_training"]
+        training = float(preference @ np.asarray(m.raw))
+        returns, selection = None, None
         if by == "eval" and episodes > 0:
-            policy = load_snapshot(policies / f"{m['snapshot']}.pt")
+            policy = load_snapshot(policies / f"{m.snapshot}.pt")
             results = run_episodes(preset, policy, episodes, SELECTION_SEED)
-            returns = np.mean([r.returns for r in results], axis=0)
-            m["selection_returns"] = returns.tolist()
-            m["utility_selection"] = float(preference @ returns)
-            m["utility"] = m["utility_selection"]
-    return max(members, key=lambda m: m["utility"])["snapshot"]
+            mean = np.mean([r.returns for r in results], axis=0)
+            returns, selection = mean.tolist(), float(preference @ mean)
+        ranked.append(
+            CcsMember(
+                **m.model_dump(),
+                utility_training=training,
+                utility=training if selection is None else selection,
+                selection_returns=returns,
+                utility_selection=selection,
+            )
+        )
+    return ranked
+
+
+def best_member(ranked: list[CcsMember]) -> CcsMember:
+    """The member with the highest utility (the first of equals)."""
+    return max(ranked, key=lambda m: m.utility)

@@ -19,22 +19,13 @@ from v2f_cli.envs.engine import resolve_engine
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import UserError
+from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
 from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
 from v2f_cli.registry.mcap_log import RunLogWriter
+from v2f_cli.registry.run_record import RunSummary, Status
 from v2f_cli.registry.runs import RunFolder, create_run, shown_status
-
-
-def method_label(cfg: TrainConfig, preset) -> str:
-    """How comparison tables name the method, as in the paper's Table I."""
-    if cfg.algo == "ppo":
-        if cfg.objective == "env":
-            return "PPO (env reward)"
-        return f"PPO ({preset.objectives[preset.objective_index(cfg.objective)].short})"
-    return {"marginal": "PPO_CCS", "corner": "PPO_CCS (corner)", "fixed": "PPO_CCS (fixed W)"}[
-        cfg.weights
-    ]
 
 
 class StopFlag:
@@ -71,17 +62,12 @@ def stop_signals(flag: StopFlag):
 def validate_for_preset(cfg: TrainConfig) -> EnvPreset:
     """Checks that need the env (names of objectives), before any folder is made."""
     preset = get_preset(cfg.env)
-    if cfg.algo == "ppo" and cfg.objective != "env":
-        preset.objective_index(cfg.objective)
-    for name in cfg.phase_order or []:
-        preset.objective_index(name)
+    method_of(cfg.algo).validate(cfg, preset)
     if cfg.objective_scales is not None and len(cfg.objective_scales) != preset.n_objectives:
         raise UserError(f"objective_scales needs {preset.n_objectives} numbers for {cfg.env}")
     if cfg.objective_scales is not None and min(cfg.objective_scales) <= 0:
         raise UserError("objective_scales must all be positive")
     _check_action_space(preset)
-    if cfg.algo == "ppo-ccs" and preset.n_objectives < 2:
-        raise UserError(f"{cfg.env} has one objective; use --algo ppo")
     preference_weights(preset, cfg.prefer)
     return preset
 
@@ -113,7 +99,7 @@ def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
         {
             "env": cfg.env,
             "algo": cfg.algo,
-            "label": method_label(cfg, preset),
+            "label": method_of(cfg.algo).label(cfg, preset),
             "seed": cfg.seed,
             "config": cfg.model_dump(mode="json"),
             "objectives": preset.objective_names,
@@ -131,8 +117,11 @@ def reopen_run(folder: RunFolder) -> Trainer:
         raise UserError(f"run {record.id} is still running (pid {record.pid})")
     if not folder.last_checkpoint.is_file():
         raise UserError(f"run {record.id} has no checkpoint to resume from")
-    # Records from before the engine setting existed were stepped by the sync engine.
+    # Records from before the engine setting existed were stepped by the sync engine,
+    # and the subproc engine (removed) was bit-identical to sync and read its checkpoints.
     config = {"engine": "sync"} | record.config
+    if config["engine"] == "subproc":
+        config["engine"] = "sync"
     try:
         cfg = TrainConfig.model_validate(config)
     except Exception as err:
@@ -180,7 +169,7 @@ def run_training(
         raise TrainingFailed(message) from None
     except KeyboardInterrupt:
         _close_and_record(folder, log, trainer, "interrupted", None)
-        return TrainResult("interrupted", None)
+        return TrainResult("interrupted")
     except BaseException as err:
         _close_and_record(folder, log, trainer, "failed", f"{type(err).__name__}: {err}")
         raise
@@ -192,7 +181,14 @@ class TrainingFailed(Exception):
     pass
 
 
-def _close_and_record(folder, log, trainer: Trainer, status, error, summary=None) -> None:
+def _close_and_record(
+    folder: RunFolder,
+    log: RunLogWriter,
+    trainer: Trainer,
+    status: Status,
+    error: str | None,
+    summary: RunSummary | None = None,
+) -> None:
     trainer.close()
     log.close()
     record = folder.load()
@@ -203,6 +199,6 @@ def _close_and_record(folder, log, trainer: Trainer, status, error, summary=None
     record.totals.episodes = trainer.episodes
     if trainer.scales is not None:
         record.objective_scales = [float(x) for x in trainer.scales]
-    if summary:
+    if summary is not None:
         record.summary = summary
     folder.save(record)

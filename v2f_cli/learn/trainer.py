@@ -1,11 +1,14 @@
-"""The V2f-MORL training loop (paper Algorithm 3), and single-objective PPO.
+"""The V2f-MORL training loop (paper Algorithm 3), for every method.
 
-Read :meth:`Trainer.run` top to bottom: for each phase (objective i), for each
-segment, AOLS sets W[i]; each iteration collects a rollout, computes the
-per-objective GAE once, runs PPO-Clip on the advantages scalarized by W[i], and
-logs; at the segment's end AOLS receives the measured value vector.
+Read :meth:`Trainer.run` top to bottom: for each segment, the weight schedule
+sets the weight (for PPO_CCS, AOLS sets W[i] inside R_i); each iteration
+collects a rollout, computes the per-objective GAE once, runs PPO-Clip on the
+advantages scalarized by that weight, and logs; at the segment's end the
+schedule receives the measured value vector. The method is the schedule
+(:mod:`v2f_cli.learn.schedule`): single-objective PPO is one segment under one
+fixed weight.
 
-Everything the loop needs to continue exactly is in :meth:`Trainer.checkpoint`,
+Everything the loop needs to continue exactly is in :meth:`Trainer.save_checkpoint`,
 so a resumed seeded run continues as the uninterrupted one would have.
 """
 
@@ -13,29 +16,29 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from v2f_cli.config import TrainConfig
 from v2f_cli.envs.engine import make_vector_env
+from v2f_cli.envs.interface import Episode
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
-from v2f_cli.envs.vector import Episode
-from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.gae import per_objective_gae
+from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.networks import ActorCritic
-from v2f_cli.learn.normalize import ObsNormalizer, RewardScaler
+from v2f_cli.learn.normalize import ObsNormalizer, discounted_return_std
 from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
-from v2f_cli.learn.schedule import Segment, plan_segments
-from v2f_cli.learn.selection import select_member
+from v2f_cli.learn.schedule import Segment
+from v2f_cli.learn.selection import best_member, rank_members
 from v2f_cli.learn.snapshots import save_snapshot
-from v2f_cli.learn.weights import WeightPicker
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
+from v2f_cli.registry.run_record import RunSummary
 from v2f_cli.registry.runs import RunFolder
 
 #: Scales below this share of the largest one are raised to it (an objective that
@@ -44,12 +47,9 @@ SCALE_FLOOR = 1e-3
 
 
 def estimate_scales(raw_rewards: torch.Tensor, done: torch.Tensor, gamma: float) -> np.ndarray:
-    """Per-objective std of the discounted return over one rollout of raw rewards."""
-    t, n, i = raw_rewards.shape
-    scaler = RewardScaler(i, gamma)
-    for k in range(t):
-        scaler.scale(raw_rewards[k].numpy(), done[k].numpy(), update=True)
-    std = np.asarray(scaler.std, dtype=float)
+    """Per-objective std of the discounted return over one rollout of raw rewards,
+    floored at ``SCALE_FLOOR`` of the largest."""
+    std = discounted_return_std(raw_rewards.double().numpy(), done.numpy(), gamma)
     return np.maximum(std, max(SCALE_FLOOR * std.max(), 1e-8))
 
 
@@ -73,8 +73,7 @@ class Progress:
 @dataclass
 class TrainResult:
     status: str  # finished | interrupted
-    selected: str | None
-    summary: dict = field(default_factory=dict)
+    summary: RunSummary | None = None
 
 
 class Trainer:
@@ -84,7 +83,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)
         self.env = make_vector_env(preset, cfg.num_envs, cfg.engine, cfg.engine_workers)
-        obs_dim = self.env._obs.shape[1]
+        obs_dim = self.env.obs_dim
         act_dim = int(np.prod(self.env.single_action_space.shape))
         self.n = preset.n_objectives
         self.model = ActorCritic(obs_dim, act_dim, self.n, tuple(cfg.hidden), cfg.critic)
@@ -92,8 +91,8 @@ class Trainer:
         self.obs_norm = ObsNormalizer(obs_dim) if cfg.obs_norm else None
         self.collector = RolloutCollector(self.env, self.obs_norm, cfg.num_steps)
         self.scales = None if cfg.objective_scales is None else np.asarray(cfg.objective_scales)
-        self.segments = self._plan()
-        self.picker = WeightPicker(self.n, cfg.weights, cfg.aols_epsilon)
+        self.schedule = method_of(cfg.algo).schedule(cfg, preset)
+        self.segments = self.schedule.segments
         self.preference = preference_weights(preset, cfg.prefer)
         # counters (all restored on resume)
         self.iteration = 0  # iterations completed
@@ -105,28 +104,9 @@ class Trainer:
         self.segment_episodes: list[list[float]] = []  # raw returns, this segment
         self.last_episodes: list[list[float]] = []  # raw returns, last iteration
         self.snapshots: list[str] = []
-
-    # ---- the plan -------------------------------------------------------------------
-
-    def _plan(self) -> list[Segment]:
-        cfg = self.cfg
-        if cfg.algo == "ppo":
-            return [Segment(0, 0, 0, cfg.iterations)]
-        names = cfg.phase_order or self.preset.objective_names
-        order = [self.preset.objective_index(name) for name in names]
-        shares = cfg.phase_shares or [1.0] * len(order)
-        if len(shares) != len(order):
-            raise UserError(f"phase_shares has {len(shares)} entries for {len(order)} phases")
-        return plan_segments(cfg.iterations, order, shares, cfg.segments_per_phase)
-
-    def _fixed_weight(self) -> np.ndarray:
-        """Single-objective PPO: e_k, or the env's reward (the sum of raw components)."""
-        if self.cfg.objective == "env":
-            w = np.asarray(self.scales, dtype=float)  # sum_i r_i = sum_i s_i (r_i / s_i)
-            return w / w.sum()
-        w = np.zeros(self.n)
-        w[self.preset.objective_index(self.cfg.objective)] = 1.0
-        return w
+        # The rollout that fixed the objective scales, before its iteration's weight
+        # was known, with the seconds it took: that iteration's rollout.
+        self._pending: tuple[Rollout, float] | None = None
 
     # ---- Algorithm 3 ----------------------------------------------------------------
 
@@ -142,8 +122,8 @@ class Trainer:
             if self.segment_iteration == 0:
                 self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
             while self.segment_iteration < seg.iterations:
+                rollout, rollout_seconds = self.next_rollout()  # trajectories with pi_k
                 t0 = time.perf_counter()
-                rollout = self.collect_rollout()  # trajectories with pi_k
                 adv, ret = per_objective_gae(  # per-objective GAE, once per rollout
                     rollout.rewards,
                     rollout.values,
@@ -156,7 +136,7 @@ class Trainer:
                 stats = self.update(rollout, adv, ret)  # PPO-Clip on W[i].A, critics on MSE
                 self.segment_iteration += 1
                 self.iteration += 1
-                elapsed = time.perf_counter() - t0
+                elapsed = rollout_seconds + time.perf_counter() - t0
                 self.log_iteration(log, seg, rollout.episodes, stats, elapsed)
                 segment_done = self.segment_iteration == seg.iterations
                 if segment_done:
@@ -171,32 +151,40 @@ class Trainer:
                     on_progress(self.progress(seg, elapsed))
                 if should_stop() and not last:
                     self.save_checkpoint()
-                    return TrainResult("interrupted", None)
+                    return TrainResult("interrupted")
                 if segment_done:
                     break
         return self.finish()
 
     def start_segment(self, seg: Segment) -> np.ndarray:
-        if self.cfg.algo == "ppo":
-            if self.scales is None:
-                return np.zeros(self.n)  # set after the first rollout estimates scales
-            return self._fixed_weight()
-        return self.picker.start_segment(seg.objective)
+        """The schedule's weight for ``seg``. Weights act on normalised objectives, so
+        the very first rollout, which fixes the objective scales, is collected first."""
+        if self.scales is None:
+            self._pending = self.timed_rollout()
+        return self.schedule.start_segment(seg, self.scales)
+
+    def next_rollout(self) -> tuple[Rollout, float]:
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            return pending
+        return self.timed_rollout()
+
+    def timed_rollout(self) -> tuple[Rollout, float]:
+        t0 = time.perf_counter()
+        rollout = self.collect_rollout()
+        return rollout, time.perf_counter() - t0
 
     def collect_rollout(self) -> Rollout:
         # Inference on N rows gains nothing from more threads, and idle-spinning ones
         # would take the cores the env workers step on: the rollout runs on one.
         torch.set_num_threads(1)
-        first = self.scales is None
         rollout = self.collector.collect(self.model, self.scales)
-        if first:  # estimate the objective scales once, then keep them frozen
+        if self.scales is None:  # estimate the objective scales once, then keep them frozen
             self.scales = estimate_scales(rollout.rewards, rollout.done, self.cfg.ppo.gamma)
             rollout.rewards /= torch.from_numpy(self.scales).float()
-            if self.cfg.algo == "ppo":
-                self.weight = self._fixed_weight()
         return rollout
 
-    def update(self, rollout: Rollout, adv: torch.Tensor, ret: torch.Tensor) -> dict:
+    def update(self, rollout: Rollout, adv: torch.Tensor, ret: torch.Tensor) -> rec.PPOStats:
         torch.set_num_threads(self.cfg.torch_threads)
         batch = RolloutBatch(
             obs=rollout.obs.flatten(0, 1),
@@ -207,10 +195,15 @@ class Trainer:
             values=rollout.values.flatten(0, 1),
         )
         weight = torch.as_tensor(self.weight, dtype=torch.float32)
-        return ppo_update(self.model, self.optimizer, batch, weight, self.cfg.ppo, self.gen)
+        return ppo_update(self.model, self.optimizer, batch, weight, self.cfg.ppo, self.gen).stats
 
     def log_iteration(
-        self, log: RunLogWriter, seg: Segment, episodes: list[Episode], stats: dict, elapsed: float
+        self,
+        log: RunLogWriter,
+        seg: Segment,
+        episodes: list[Episode],
+        stats: rec.PPOStats,
+        elapsed: float,
     ) -> None:
         self.step += self.cfg.batch_size
         for ep in episodes:
@@ -231,22 +224,21 @@ class Trainer:
         log.write(
             rec.TOPIC_UPDATE,
             rec.UpdateRecord(
+                **stats.model_dump(),
                 step=self.step,
                 iteration=self.iteration,
                 phase=seg.phase,
                 segment=seg.index,
                 weight=self.weight.tolist(),
-                **{name: stats[name] for name in rec.UPDATE_STATS},
                 steps_per_second=self.cfg.batch_size / elapsed,
                 wall_seconds=elapsed,
             ),
         )
-        if self.cfg.algo == "ppo-ccs":
+        W = self.schedule.iorm()
+        if W is not None:
             log.write(
                 rec.TOPIC_IORM,
-                rec.IormRecord(
-                    step=self.step, phase=seg.phase, row=seg.objective, W=self.picker.W.tolist()
-                ),
+                rec.IormRecord(step=self.step, phase=seg.phase, row=seg.objective, W=W.tolist()),
             )
 
     def measured_value(self) -> np.ndarray | None:
@@ -260,18 +252,18 @@ class Trainer:
     def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
         raw = self.measured_value()
         self.segment_episodes = []
-        if self.cfg.algo == "ppo" or raw is None:
+        if raw is None:  # no episode ended in the segment: nothing was measured
             return
         value = raw / self.scales
-        snapshot = f"seg{seg.index:03d}"
-        label = {"snapshot": snapshot, "raw": raw.tolist(), "weight": self.weight.tolist()}
-        entered = self.picker.end_segment(self.weight, value, label)
-        if entered:
-            self.save_policy(snapshot, raw, value)
-        s = self.picker.aols.summary()
+        result = self.schedule.end_segment(seg, self.weight, raw, value)
+        if result is None:  # the schedule keeps no CCS
+            return
+        if result.entered:
+            self.save_policy(result.snapshot, raw, value)
         log.write(
             rec.TOPIC_CCS,
             rec.CcsRecord(
+                **result.summary.model_dump(),
                 step=self.step,
                 phase=seg.phase,
                 segment=seg.index,
@@ -279,9 +271,8 @@ class Trainer:
                 weight=self.weight.tolist(),
                 measured=value.tolist(),
                 measured_raw=raw.tolist(),
-                entered=entered,
-                snapshot=snapshot if entered else None,
-                **{name: s[name] for name in rec.CCS_SUMMARY},
+                entered=result.entered,
+                snapshot=result.snapshot if result.entered else None,
             ),
         )
 
@@ -302,60 +293,48 @@ class Trainer:
 
     def progress(self, seg: Segment, elapsed: float) -> Progress:
         recent = np.mean(self.last_episodes, axis=0).tolist() if self.last_episodes else None
-        dr = None
-        if self.cfg.algo == "ppo-ccs" and self.picker.aols.members:
-            dr = self.picker.aols.summary()["delta_r"]
+        front = self.schedule.front()
         return Progress(
             iteration=self.iteration,
             iterations=self.cfg.iterations,
             phase=seg.phase + 1,
             phases=self.segments[-1].phase + 1,
-            objective=self.preset.objective_names[seg.objective]
-            if self.cfg.algo == "ppo-ccs"
-            else str(self.cfg.objective),
+            objective=self.schedule.describe(seg),
             step=self.step,
             total_steps=self.cfg.iterations * self.cfg.batch_size,
             steps_per_second=self.cfg.batch_size / elapsed,
             recent_returns=recent,
             weight=self.weight.tolist(),
-            delta_r=dr,
+            delta_r=front.delta_r if front.members else None,
         )
 
     # ---- the end: final policy and the selected one ----------------------------------
 
     def finish(self) -> TrainResult:
         self.save_policy("final", self.measured_value(), None)
-        members = []
-        if self.cfg.algo == "ppo-ccs":
-            members = [
-                {key: m.label[key] for key in ("snapshot", "raw", "weight")}
-                for m in self.picker.aols.members
-            ]
-        selected = "final"
-        if members:
-            selected = select_member(
-                members,
-                self.preference,
-                self.preset,
-                self.folder.policies,
-                self.cfg.select_by,
-                self.cfg.select_episodes,
-            )
-        summary = {
-            "selected": selected,
-            "preference": self.preference.tolist(),
-            "selected_by": self.cfg.select_by if members else "final policy",
-            "ccs": members,
-            "snapshots": list(self.snapshots),
-            "W": self.picker.W.tolist() if self.cfg.algo == "ppo-ccs" else None,
-        }
-        if self.cfg.algo == "ppo-ccs":
-            s = self.picker.aols.summary()
-            summary |= {"delta_max": s["delta_max"], "delta_r": s["delta_r"]}
-        return TrainResult("finished", selected, summary)
+        front = self.schedule.front()
+        ranked = rank_members(
+            front.members,
+            self.preference,
+            self.preset,
+            self.folder.policies,
+            self.cfg.select_by,
+            self.cfg.select_episodes,
+        )
+        summary = RunSummary(
+            selected=best_member(ranked).snapshot if ranked else "final",
+            preference=self.preference.tolist(),
+            selected_by=self.cfg.select_by if ranked else "final policy",
+            ccs=ranked,
+            snapshots=list(self.snapshots),
+            W=None if front.W is None else front.W.tolist(),
+            delta_max=front.delta_max,
+            delta_r=front.delta_r,
+        )
+        return TrainResult("finished", summary)
 
     def close(self) -> None:
-        """Release the environments (the subproc engine's workers exit)."""
+        """Release the environments."""
         self.env.close()
 
     # ---- checkpoints ----------------------------------------------------------------
@@ -377,7 +356,7 @@ class Trainer:
             "scales": None if self.scales is None else self.scales.tolist(),
             "obs_norm": None if self.obs_norm is None else self.obs_norm.state_dict(),
             "env": self.env.get_state(),
-            "picker": self.picker.state(),
+            "schedule": self.schedule.state_dict(),
             "segment_episodes": self.segment_episodes,
             "last_episodes": self.last_episodes,
             "snapshots": self.snapshots,
@@ -401,7 +380,8 @@ class Trainer:
             self.obs_norm.load_state_dict(meta["obs_norm"])
         self.env.set_state(meta["env"])
         self.collector.resume()
-        self.picker.load(meta["picker"])
+        # Checkpoints from before the schedule seam called it "picker" (the same state).
+        self.schedule.load_state_dict(meta.get("schedule", meta.get("picker", {})))
         self.segment_episodes = meta["segment_episodes"]
         self.last_episodes = meta["last_episodes"]
         self.snapshots = meta["snapshots"]

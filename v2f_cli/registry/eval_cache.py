@@ -92,7 +92,7 @@ def available_policies(folder: RunFolder) -> list[str]:
 def resolve_policy(folder: RunFolder, record: RunRecord, spec: str) -> str:
     """``selected`` (the run's reported policy), ``final`` or a snapshot name -> its name."""
     if spec == "selected":
-        name = record.summary.get("selected")
+        name = record.summary.selected
         if not name:
             raise UserError(
                 f"run {record.id} has no selected policy (status {record.status}); "
@@ -107,11 +107,6 @@ def resolve_policy(folder: RunFolder, record: RunRecord, spec: str) -> str:
             f"run {record.id} has no snapshot '{name}'; choose selected, or one of: {known}"
         )
     return name
-
-
-def ccs_snapshots(record: RunRecord) -> list[str]:
-    """The snapshot ids of the run's final CCS, in the order run.json lists them."""
-    return [m["snapshot"] for m in record.summary.get("ccs") or []]
 
 
 # ---------------------------------------------------------------- the cache

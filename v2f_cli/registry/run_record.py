@@ -36,6 +36,48 @@ class Totals(BaseModel):
     episodes: int = 0
 
 
+class CcsPolicy(BaseModel):
+    """A policy AOLS kept in S: its snapshot, the raw values measured at its segment's
+    end (mean undiscounted returns of the training episodes) and the weight it was
+    trained under (on normalised objectives)."""
+
+    snapshot: str
+    raw: list[float]
+    weight: list[float]
+
+
+class CcsMember(CcsPolicy):
+    """A CCS member as the finished run ranked it under its preference."""
+
+    utility_training: float = Field(description="Preference utility of the training values.")
+    utility: float = Field(description="The utility the run ranked by (selection or training).")
+    selection_returns: list[float] | None = Field(
+        None, description="Mean raw returns of the held-out deterministic selection replays."
+    )
+    utility_selection: float | None = Field(
+        None, description="Preference utility of the selection replays."
+    )
+
+
+class RunSummary(BaseModel):
+    """What a finished (or stopped) run produced. Empty until training ends."""
+
+    selected: str | None = Field(None, description="The reported policy's snapshot id.")
+    preference: list[float] | None = Field(None, description="Weights on raw values (--prefer).")
+    selected_by: str | None = Field(
+        None, description="eval (held-out replays), training, or 'final policy'."
+    )
+    ccs: list[CcsMember] = Field(default_factory=list, description="S, ranked; in AOLS order.")
+    snapshots: list[str] = Field(default_factory=list, description="Every snapshot saved.")
+    W: list[list[float]] | None = Field(None, description="The final IORM (PPO_CCS).")
+    delta_max: float | None = Field(None, description="AOLS's last Delta_max (None: infinite).")
+    delta_r: float | None = Field(None, description="AOLS's last Delta_r (None: infinite).")
+
+    @property
+    def ccs_snapshots(self) -> list[str]:
+        return [m.snapshot for m in self.ccs]
+
+
 class RunRecord(BaseModel):
     """The record of one run, kept in ``runs/<id>/run.json``."""
 
@@ -56,8 +98,6 @@ class RunRecord(BaseModel):
     versions: dict[str, str] = Field(default_factory=collect_versions)
     command: list[str] = Field(default_factory=list)
     totals: Totals = Field(default_factory=Totals)
-    summary: dict[str, Any] = Field(
-        default_factory=dict, description="What the run produced: selected policy, CCS size, ..."
-    )
+    summary: RunSummary = Field(default_factory=RunSummary)
     pid: int = Field(default_factory=os.getpid)
     host: str = Field(default_factory=socket.gethostname)

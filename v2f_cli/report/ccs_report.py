@@ -17,7 +17,8 @@ from rich.table import Table
 
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.errors import UserError
-from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM
+from v2f_cli.learn.methods import method_of
+from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM, CcsRecord, IormRecord
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
@@ -32,11 +33,15 @@ def no_ccs_message(record: RunRecord) -> str:
 
 def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
     """S, corners, improvements, marginal weight, Delta_r history and W history, as data."""
-    if record.algo == "ppo":
+    if not method_of(record.algo).has_ccs:
         raise UserError(no_ccs_message(record))
-    history, iorm = [], []
+    history: list[CcsRecord] = []
+    iorm: list[IormRecord] = []
     for m in read_log(folder.log_path, [TOPIC_CCS, TOPIC_IORM]):
-        (history if m.topic == TOPIC_CCS else iorm).append(m.data)
+        if m.topic == TOPIC_CCS:
+            history.append(CcsRecord.model_validate(m.data))
+        else:
+            iorm.append(IormRecord.model_validate(m.data))
     if not history:
         raise UserError(
             f"run {record.id} has no CCS records yet (status {shown_status(record)}): "
@@ -44,25 +49,25 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
         )
     last = history[-1]
     preset = get_preset(record.env)
-    preference = record.summary.get("preference")
-    selected = record.summary.get("selected")
+    summary = record.summary
+    preference = summary.preference
     # The run's own ranking (held-out replays when it selected by evaluation).
-    ranked = {m["snapshot"]: m for m in record.summary.get("ccs", [])}
+    ranked = {m.snapshot: m for m in summary.ccs}
     members = []
-    for m in last["members"]:
-        label = m["label"]
-        training = None if preference is None else float(np.dot(preference, label["raw"]))
+    for m in last.members:
+        policy = m.label
+        training = None if preference is None else float(np.dot(preference, policy.raw))
+        kept = ranked.get(policy.snapshot)
         entry = {
-            "snapshot": label["snapshot"],
-            "raw": label["raw"],
-            "value": m["value"],
-            "weight": label["weight"],
-            "utility": ranked.get(label["snapshot"], {}).get("utility", training),
+            "snapshot": policy.snapshot,
+            "raw": policy.raw,
+            "value": m.value,
+            "weight": policy.weight,
+            "utility": training if kept is None else kept.utility,
             "utility_training": training,
-            "selected": label["snapshot"] == selected,
+            "selected": policy.snapshot == summary.selected,
         }
         members.append(entry)
-    mw = last["marginal_weight"]
     return {
         "run": record.id,
         "env": record.env,
@@ -72,34 +77,34 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
         "shorts": preset.vocabulary.shorts,
         "objective_scales": record.objective_scales,
         "preference": preference,
-        "selected": selected,
+        "selected": summary.selected,
         "members": members,
-        "corner_weights": last["corner_weights"],
-        "improvements": last["improvements"],
-        "marginal_weight": mw,
-        "delta_max": last["delta_max"],
-        "delta_r": last["delta_r"],
-        "converged": last["converged"],
-        "step": last["step"],
-        "episodes": last["episodes"],
+        "corner_weights": last.corner_weights,
+        "improvements": last.improvements,
+        "marginal_weight": last.marginal_weight,
+        "delta_max": last.delta_max,
+        "delta_r": last.delta_r,
+        "converged": last.converged,
+        "step": last.step,
+        "episodes": last.episodes,
         "history": [
-            {
-                "step": h["step"],
-                "episodes": h["episodes"],
-                "phase": h["phase"],
-                "segment": h["segment"],
-                "weight": h["weight"],
-                "measured_raw": h["measured_raw"],
-                "entered": h["entered"],
-                "snapshot": h["snapshot"],
-                "delta_max": h["delta_max"],
-                "delta_r": h["delta_r"],
-            }
+            h.model_dump(
+                include={
+                    "step",
+                    "episodes",
+                    "phase",
+                    "segment",
+                    "weight",
+                    "measured_raw",
+                    "entered",
+                    "snapshot",
+                    "delta_max",
+                    "delta_r",
+                }
+            )
             for h in history
         ],
-        "iorm": [
-            {"step": r["step"], "phase": r["phase"], "row": r["row"], "W": r["W"]} for r in iorm
-        ],
+        "iorm": [r.model_dump() for r in iorm],
     }
 
 

@@ -18,6 +18,7 @@ import io
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import BaseModel
 from rich.markup import escape
 from rich.table import Table
 
@@ -121,7 +122,37 @@ def _stats(x: np.ndarray) -> tuple[float, float]:
     return float(x.mean()), float(x.std())
 
 
-def compare_data(evals: list[RunEval]) -> dict:
+class ComparedRun(BaseModel):
+    """One run in a column, and the evaluation its numbers come from."""
+
+    run: str
+    seed: int
+    policy: str
+    episodes: int
+    eval_seed: int
+    cache_file: str
+
+
+class ComparisonColumn(BaseModel):
+    """One method label: mean ± std per row over the pooled episodes of its runs."""
+
+    label: str
+    n_runs: int
+    n_episodes: int
+    runs: list[ComparedRun]
+    mean: list[float]
+    std: list[float]
+
+
+class Comparison(BaseModel):
+    """Table I as data: rows are objectives (short names), the env return, the length."""
+
+    env: str
+    rows: list[str]
+    columns: list[ComparisonColumn]
+
+
+def compare_data(evals: list[RunEval]) -> Comparison:
     """Rows, columns and pooled mean ± std; columns keep the order labels first appear."""
     if not evals:
         raise UserError("nothing to compare")
@@ -138,51 +169,51 @@ def compare_data(evals: list[RunEval]) -> dict:
         cells = [_stats(returns[:, i]) for i in range(returns.shape[1])]
         cells += [_stats(scalars), _stats(lengths)]
         columns.append(
-            {
-                "label": label,
-                "n_runs": len(group),
-                "n_episodes": int(returns.shape[0]),
-                "runs": [
-                    {
-                        "run": g.record.id,
-                        "seed": g.record.seed,
-                        "policy": g.result.policy,
-                        "episodes": g.result.episodes,
-                        "eval_seed": g.result.seed,
-                        "cache_file": g.cache_file,
-                    }
+            ComparisonColumn(
+                label=label,
+                n_runs=len(group),
+                n_episodes=int(returns.shape[0]),
+                runs=[
+                    ComparedRun(
+                        run=g.record.id,
+                        seed=g.record.seed,
+                        policy=g.result.policy,
+                        episodes=g.result.episodes,
+                        eval_seed=g.result.seed,
+                        cache_file=g.cache_file,
+                    )
                     for g in group
                 ],
-                "mean": [c[0] for c in cells],
-                "std": [c[1] for c in cells],
-            }
+                mean=[c[0] for c in cells],
+                std=[c[1] for c in cells],
+            )
         )
-    return {"env": evals[0].record.env, "rows": rows, "columns": columns}
+    return Comparison(env=evals[0].record.env, rows=rows, columns=columns)
 
 
-def _counts(col: dict) -> str:
-    runs = "run" if col["n_runs"] == 1 else "runs"
-    return f"{col['n_runs']} {runs}, {col['n_episodes']} ep."
+def _counts(col: ComparisonColumn) -> str:
+    runs = "run" if col.n_runs == 1 else "runs"
+    return f"{col.n_runs} {runs}, {col.n_episodes} ep."
 
 
-def _header(col: dict) -> str:
-    return f"{col['label']} ({_counts(col)})"
+def _header(col: ComparisonColumn) -> str:
+    return f"{col.label} ({_counts(col)})"
 
 
-def _cell(col: dict, i: int, digits: int = 2) -> str:
-    return f"{col['mean'][i]:.{digits}f} ± {col['std'][i]:.{digits}f}"
+def _cell(col: ComparisonColumn, i: int, digits: int = 2) -> str:
+    return f"{col.mean[i]:.{digits}f} ± {col.std[i]:.{digits}f}"
 
 
 # ---------------------------------------------------------------- the formats
 
 
-def compare_table(data: dict) -> Table:
-    table = Table(title=f"Comparison on {data['env']} (selected policy of each run)")
+def compare_table(data: Comparison) -> Table:
+    table = Table(title=f"Comparison on {data.env} (selected policy of each run)")
     table.add_column("objective")
-    for col in data["columns"]:
+    for col in data.columns:
         table.add_column(escape(_header(col)), justify="right")
-    for i, row in enumerate(data["rows"]):
-        table.add_row(escape(row), *(_cell(col, i) for col in data["columns"]))
+    for i, row in enumerate(data.rows):
+        table.add_row(escape(row), *(_cell(col, i) for col in data.columns))
     table.caption = (
         "mean ± std (population) over evaluation episodes of undiscounted raw returns, "
         "pooled over the runs of a column"
@@ -190,16 +221,16 @@ def compare_table(data: dict) -> Table:
     return table
 
 
-def to_markdown(data: dict) -> str:
+def to_markdown(data: Comparison) -> str:
     def esc(text: str) -> str:
         return text.replace("|", "\\|")
 
     lines = [
-        "| objective | " + " | ".join(esc(_header(c)) for c in data["columns"]) + " |",
-        "|---|" + "---:|" * len(data["columns"]),
+        "| objective | " + " | ".join(esc(_header(c)) for c in data.columns) + " |",
+        "|---|" + "---:|" * len(data.columns),
     ]
-    for i, row in enumerate(data["rows"]):
-        lines.append(f"| {esc(row)} | " + " | ".join(_cell(c, i) for c in data["columns"]) + " |")
+    for i, row in enumerate(data.rows):
+        lines.append(f"| {esc(row)} | " + " | ".join(_cell(c, i) for c in data.columns) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -212,24 +243,24 @@ def latex_escape(text: str) -> str:
     return "".join(LATEX_SPECIAL.get(ch, ch) for ch in text)
 
 
-def to_latex(data: dict) -> str:
-    cols = data["columns"]
+def to_latex(data: Comparison) -> str:
+    cols = data.columns
     out = [
         r"\begin{table}[t]",
         r"\centering",
         r"\begin{tabular}{l" + "r" * len(cols) + "}",
         r"\toprule",
-        "Objective & " + " & ".join(latex_escape(c["label"]) for c in cols) + r" \\",
-        " & " + " & ".join(f"({c['n_runs']} runs, {c['n_episodes']} ep.)" for c in cols) + r" \\",
+        "Objective & " + " & ".join(latex_escape(c.label) for c in cols) + r" \\",
+        " & " + " & ".join(f"({_counts(c)})" for c in cols) + r" \\",
         r"\midrule",
     ]
-    for i, row in enumerate(data["rows"]):
-        cells = [f"${c['mean'][i]:.2f} \\pm {c['std'][i]:.2f}$" for c in cols]
+    for i, row in enumerate(data.rows):
+        cells = [f"${c.mean[i]:.2f} \\pm {c.std[i]:.2f}$" for c in cols]
         out.append(latex_escape(row) + " & " + " & ".join(cells) + r" \\")
     out += [
         r"\bottomrule",
         r"\end{tabular}",
-        f"\\caption{{Mean $\\pm$ std of undiscounted returns on {latex_escape(data['env'])}, "
+        f"\\caption{{Mean $\\pm$ std of undiscounted returns on {latex_escape(data.env)}, "
         "selected policy of each run.}",
         r"\end{table}",
     ]
@@ -239,15 +270,15 @@ def to_latex(data: dict) -> str:
 CSV_FIELDS = ["objective", "label", "mean", "std", "n_runs", "n_episodes"]
 
 
-def to_csv(data: dict) -> str:
+def to_csv(data: Comparison) -> str:
     """Long format: one line per (objective, label), full precision."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_FIELDS)
-    for i, row in enumerate(data["rows"]):
-        for c in data["columns"]:
+    for i, row in enumerate(data.rows):
+        for c in data.columns:
             writer.writerow(
-                [row, c["label"], repr(c["mean"][i]), repr(c["std"][i]), c["n_runs"],
-                 c["n_episodes"]]
+                [row, c.label, repr(c.mean[i]), repr(c.std[i]), c.n_runs,
+                 c.n_episodes]
             )  # fmt: skip
     return buf.getvalue()

@@ -27,7 +27,7 @@ def eval_table(record: RunRecord, evaluated: list[Evaluated]) -> Table:
     table.add_column("env return", justify="right")
     table.add_column("length", justify="right")
     table.add_column("source")
-    selected = record.summary.get("selected")
+    selected = record.summary.selected
     for e in evaluated:
         r = e.result
         name = f"{r.policy} (selected)" if r.policy == selected else r.policy
@@ -43,7 +43,7 @@ def eval_table(record: RunRecord, evaluated: list[Evaluated]) -> Table:
 
 
 def eval_json(record: RunRecord, evaluated: list[Evaluated]) -> dict:
-    selected = record.summary.get("selected")
+    selected = record.summary.selected
     return {
         "run": record.id,
         "env": record.env,

@@ -1,11 +1,11 @@
 """`v2f explain RUN`: AV2f over a run's evaluated CCS members, then the sentences.
 
-The chosen policy is the run's selected one (run.json ``summary["selected"]``);
+The chosen policy is the run's selected one (run.json ``summary.selected``);
 the candidates are the CCS members that run.json lists, each replayed by
 `v2f eval` (missing evaluations are run first and cached). Every number in the
 explanation is an evaluated mean return, so each alternative names a snapshot
 that ``v2f eval RUN --policy SNAPSHOT`` replays with the same numbers. The
-preference is run.json's ``summary["preference"]`` (weights on raw values).
+preference is run.json's ``summary.preference`` (weights on raw values).
 
 A single-objective PPO run has no CCS: its final policy is described alone.
 """
@@ -21,7 +21,8 @@ from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 from v2f_cli.explain.alternatives import ExplainInputError
 from v2f_cli.explain.templates import explain
-from v2f_cli.registry.eval_cache import Evaluated, ccs_snapshots
+from v2f_cli.learn.methods import method_of
+from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.run_record import RunRecord
 
 
@@ -40,9 +41,9 @@ def explanation_data(
     each number came from. ``evaluated`` holds the CCS members in run.json's order
     (and ``chosen``)."""
     ids = list(evaluated)
-    members = ccs_snapshots(record)
+    members = record.summary.ccs_snapshots
     notes = []
-    if record.algo == "ppo":
+    if not method_of(record.algo).has_ccs:
         notes.append(
             f"Run {record.id} is single-objective PPO ({record.label}): it has no CCS, so "
             + (
@@ -56,7 +57,7 @@ def explanation_data(
             f"Run {record.id}'s CCS has {len(members)} member"
             f"{'' if len(members) == 1 else 's'}: there are no alternatives to compare against."
         )
-    preference = record.summary.get("preference")
+    preference = record.summary.preference
     if preference is None:
         preference = preference_weights(preset, str(record.config.get("prefer", "env"))).tolist()
     values = [evaluated[i].result.mean for i in ids]

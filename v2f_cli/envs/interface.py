@@ -1,0 +1,130 @@
+"""The one interface every stepping engine implements, and the data it hands back.
+
+The learner, the rollout collector and the checkpoints see an engine only
+through :class:`VectorEnv`; nothing outside an engine reads its private state.
+Every engine resets a finished copy in the *same* step (the learner gets the
+real last transition, the true final observation and the next episode's first
+observation, never a dummy) and keeps termination and truncation apart, as
+Gymnasium's TimeLimit gives them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+@dataclass
+class Episode:
+    """One finished episode of one copy."""
+
+    env_index: int
+    returns: np.ndarray  # (I,) undiscounted per-objective return
+    scalar_return: float  # the env's own scalar reward, summed
+    length: int
+    terminated: bool
+
+
+@dataclass
+class StepResult:
+    obs: np.ndarray  # (N, D) next observation; the new episode's first one where done
+    rewards: np.ndarray  # (N, I)
+    scalar_rewards: np.ndarray  # (N,)
+    terminated: np.ndarray  # (N,) bool
+    truncated: np.ndarray  # (N,) bool
+    final_obs: np.ndarray  # (N, D) the true last observation (== obs where not done)
+    episodes: list[Episode] = field(default_factory=list)
+
+
+class VectorEnv(Protocol):
+    """N copies of one preset stepped together, with reward vectors."""
+
+    num_envs: int
+    n_objectives: int
+    #: The action space of one copy (a Box: the actor is a diagonal Gaussian).
+    single_action_space: Any
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of one copy's (flat) observation."""
+        ...
+
+    @property
+    def observations(self) -> np.ndarray:
+        """The current observation of every copy, (N, obs_dim), a copy."""
+        ...
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start every copy afresh (copy i seeded with seed + i); the observations."""
+        ...
+
+    def step(self, actions: np.ndarray) -> StepResult: ...
+
+    def get_state(self) -> dict:
+        """What a checkpoint needs to continue stepping (JSON-able)."""
+        ...
+
+    def set_state(self, state: dict) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class EpisodeTracker:
+    """Running per-copy returns and lengths; hands back each episode as it ends."""
+
+    def __init__(self, num_envs: int, n_objectives: int):
+        self.returns = np.zeros((num_envs, n_objectives))
+        self.scalar = np.zeros(num_envs)
+        self.length = np.zeros(num_envs, dtype=np.int64)
+
+    def clear(self) -> None:
+        self.returns[:] = 0.0
+        self.scalar[:] = 0.0
+        self.length[:] = 0
+
+    def truncated(self, time_limit: int | None) -> np.ndarray:
+        """Which copies reach ``time_limit`` with the step being taken now (TimeLimit's rule)."""
+        if time_limit is None:
+            return np.zeros(len(self.length), dtype=bool)
+        return self.length + 1 >= time_limit
+
+    def record(
+        self,
+        rewards: np.ndarray,
+        scalar: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+    ) -> list[Episode]:
+        """Add one step of every copy; the episodes that ended in it, with their totals."""
+        self.returns += rewards
+        self.scalar += scalar
+        self.length += 1
+        episodes = []
+        for i in np.flatnonzero(terminated | truncated):
+            episodes.append(
+                Episode(
+                    int(i),
+                    self.returns[i].copy(),
+                    float(self.scalar[i]),
+                    int(self.length[i]),
+                    bool(terminated[i]),
+                )
+            )
+            self.returns[i] = 0.0
+            self.scalar[i] = 0.0
+            self.length[i] = 0
+        return episodes
+
+    def get_state(self) -> dict:
+        return {
+            "ep_returns": self.returns.tolist(),
+            "ep_scalar": self.scalar.tolist(),
+            "ep_length": self.length.tolist(),
+        }
+
+    def set_state(self, state: dict) -> None:
+        self.returns[:] = np.asarray(state["ep_returns"])
+        self.scalar[:] = np.asarray(state["ep_scalar"])
+        self.length[:] = np.asarray(state["ep_length"])

@@ -1,0 +1,88 @@
+"""The methods `v2f train --algo` names, each a weight schedule plus its label and checks.
+
+The one place where the ``algo`` string of a config or a run record becomes
+behaviour: everything else asks the :class:`Method` (does it keep a CCS, what
+is its label in tables, which schedule does it train under).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from v2f_cli.config import TrainConfig
+from v2f_cli.envs.presets import EnvPreset
+from v2f_cli.errors import UserError
+from v2f_cli.learn.schedule import AolsSchedule, FixedWeight, WeightSchedule, plan_segments
+
+
+class Method(Protocol):
+    #: A run of this method keeps a CCS (S, corner weights, Delta_r) to show and explain.
+    has_ccs: bool
+
+    def label(self, cfg: TrainConfig, preset: EnvPreset) -> str:
+        """How comparison tables name the method, as in the paper's Table I."""
+        ...
+
+    def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
+        """Checks that need the env's objectives (a UserError before any folder is made)."""
+        ...
+
+    def schedule(self, cfg: TrainConfig, preset: EnvPreset) -> WeightSchedule: ...
+
+
+class SingleObjectivePPO:
+    """PPO on one objective, or on the env's own scalar reward (``objective = "env"``)."""
+
+    has_ccs = False
+
+    def label(self, cfg: TrainConfig, preset: EnvPreset) -> str:
+        if cfg.objective == "env":
+            return "PPO (env reward)"
+        return f"PPO ({preset.objectives[preset.objective_index(str(cfg.objective))].short})"
+
+    def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
+        if cfg.objective != "env":
+            preset.objective_index(str(cfg.objective))
+
+    def schedule(self, cfg: TrainConfig, preset: EnvPreset) -> FixedWeight:
+        objective = None if cfg.objective == "env" else preset.objective_index(str(cfg.objective))
+        return FixedWeight(cfg.iterations, objective, str(cfg.objective))
+
+
+class PPOCCS:
+    """V2f-MORL: one phase per objective, IORM rows set by AOLS (``weights`` ablations)."""
+
+    has_ccs = True
+    LABELS = {"marginal": "PPO_CCS", "corner": "PPO_CCS (corner)", "fixed": "PPO_CCS (fixed W)"}
+
+    def label(self, cfg: TrainConfig, preset: EnvPreset) -> str:
+        return self.LABELS[cfg.weights]
+
+    def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
+        if preset.n_objectives < 2:
+            raise UserError(f"{cfg.env} has one objective; use --algo ppo")
+        order = cfg.phase_order or preset.objective_names
+        for name in order:
+            preset.objective_index(name)
+        if cfg.phase_shares is not None and len(cfg.phase_shares) != len(order):
+            raise UserError(
+                f"phase_shares has {len(cfg.phase_shares)} entries for {len(order)} phases"
+            )
+
+    def schedule(self, cfg: TrainConfig, preset: EnvPreset) -> AolsSchedule:
+        names = cfg.phase_order or preset.objective_names
+        order = [preset.objective_index(name) for name in names]
+        shares = cfg.phase_shares or [1.0] * len(order)
+        segments = plan_segments(cfg.iterations, order, shares, cfg.segments_per_phase)
+        return AolsSchedule(segments, preset.objective_names, cfg.weights, cfg.aols_epsilon)
+
+
+METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}
+
+
+def method_of(algo: str) -> Method:
+    """The method of a config's or a run record's ``algo``."""
+    try:
+        return METHODS[algo]
+    except KeyError:
+        raise UserError(f"unknown method '{algo}' (known: {', '.join(METHODS)})") from None
