@@ -1,0 +1,107 @@
+"""config.py: the TOML that --print-config writes, and the unknown-key suggestions."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+
+import pytest
+
+from v2f_cli.config import PPOConfig, TrainConfig, build_config, config_toml, toml_value
+from v2f_cli.errors import UserError
+
+
+def written_keys(text: str) -> set[str]:
+    """Keys as written: ``name = ...`` lines, commented-out or not."""
+    return set(re.findall(r"^(?:# )?([a-z_]+) =", text, flags=re.MULTILINE))
+
+
+def test_defaults_parse_and_rebuild_the_same_config():
+    text = config_toml(TrainConfig())
+    data = tomllib.loads(text)
+    assert build_config(data) == TrainConfig()
+    assert data["steps"] == TrainConfig.model_fields["steps"].default
+    assert data["ppo"]["lr"] == PPOConfig.model_fields["lr"].default
+
+
+def test_every_field_appears_with_its_description():
+    text = config_toml(TrainConfig())
+    keys = written_keys(text)
+    top = {n for n, f in TrainConfig.model_fields.items() if n != "ppo"}
+    assert top | set(PPOConfig.model_fields) <= keys
+    assert "[ppo]" in text
+    flat = " ".join(line.removeprefix("# ") for line in text.splitlines())
+    for model in (TrainConfig, PPOConfig):
+        for name, field in model.model_fields.items():
+            if field.description:
+                assert field.description in flat, name
+
+
+def test_none_defaults_are_commented_out():
+    text = config_toml(TrainConfig())
+    for name in ("objective", "phase_order", "phase_shares", "objective_scales", "target_kl"):
+        (line,) = [x for x in text.splitlines() if x.startswith(f"# {name} =")]
+        assert "None" in line
+        assert name not in tomllib.loads(text) and name not in tomllib.loads(text)["ppo"]
+
+
+def test_resolved_values_round_trip():
+    cfg = build_config(
+        {
+            "env": 'to"y\\ü\t',
+            "algo": "ppo",
+            "steps": 5000,
+            "hidden": [32, 16],
+            "phase_shares": [0.25, 0.75],
+            "aols_epsilon": 1e-12,
+            "obs_norm": False,
+            "ppo": {"lr": 1, "target_kl": 0.02, "gamma": 1.0},
+        }
+    )
+    text = config_toml(cfg)
+    assert build_config(tomllib.loads(text)) == cfg
+    assert "steps = 5000  # default: 1000000" in text
+    assert 'objective = "env"  # default: not set' in text
+
+
+def test_a_none_that_is_not_the_default_says_toml_cannot_hold_it():
+    cfg = build_config({"ppo": {"max_grad_norm": None}})
+    (line,) = [x for x in config_toml(cfg).splitlines() if x.startswith("# max_grad_norm =")]
+    assert "JSON" in line
+
+
+@pytest.mark.parametrize(
+    ("value", "text"),
+    [(True, "true"), (3, "3"), (0.5, "0.5"), (float("inf"), "inf"), ([1, 2.5], "[1, 2.5]")],
+)
+def test_toml_values(value, text):
+    assert toml_value(value) == text
+    assert tomllib.loads(f"x = {text}")["x"] == value
+
+
+def message(values: dict) -> str:
+    with pytest.raises(UserError) as err:
+        build_config(values)
+    return str(err.value)
+
+
+def test_unknown_key_suggests_by_description():
+    msg = message({"ppo": {"learning_rate": 0.001}})
+    assert msg.startswith("unknown setting 'ppo.learning_rate' in the config")
+    assert "did you mean 'ppo.lr'?" in msg
+    assert "v2f train --print-config" in msg
+
+
+def test_unknown_key_suggests_by_spelling():
+    assert "did you mean 'steps'?" in message({"stesp": 5})
+    assert "'ppo.gae_lambda'" in message({"ppo": {"gae_lamda": 0.9}})
+
+
+def test_unknown_key_in_the_wrong_table():
+    assert "did you mean 'ppo.lr'?" in message({"lr": 0.1})
+    assert "did you mean 'steps'?" in message({"ppo": {"steps": 5}})
+
+
+def test_unknown_key_without_a_guess_points_to_the_list():
+    msg = message({"xyzzy": 1})
+    assert "did you mean" not in msg and "'v2f train --print-config' lists" in msg
