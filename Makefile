@@ -26,6 +26,7 @@ test: install
 lint: install
 	$(BIN)/ruff check v2f_cli tests bench
 	$(BIN)/ruff format --check v2f_cli tests bench
+	$(BIN)/mypy
 
 bench: install
 	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast,bench]"

@@ -43,6 +43,7 @@ def optimistic_bound(
     u = np.asarray(explored_values, dtype=float).reshape(-1)
     if len(u) != len(W):
         raise ValueError(f"{len(W)} explored weights but {len(u)} explored values")
+    upper: list[float | None]
     if v_max is None:
         upper = [None] * n
     else:

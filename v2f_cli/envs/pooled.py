@@ -79,9 +79,10 @@ class EnvPoolVectorEnv:
         self.threads = max(1, min(threads, num_envs))
         self.n_objectives = preset.n_objectives
         self.tracker = EpisodeTracker(num_envs, self.n_objectives)
-        self.time_limit = int(
-            preset.kwargs.get("max_episode_steps") or gym.spec(preset.gym_id).max_episode_steps
-        )
+        limit = preset.kwargs.get("max_episode_steps") or gym.spec(preset.gym_id).max_episode_steps
+        if limit is None:
+            raise ValueError(f"preset {preset.name!r}: its env has no time limit")
+        self.time_limit = int(limit)
         self.steps = 0  # vector steps taken since the last seeded reset
         self._seed = 0
         self._pool = self._make(self._seed)

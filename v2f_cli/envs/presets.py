@@ -153,7 +153,7 @@ def _mo_preset(gym_id: str) -> EnvPreset:
             env = gym.make(gym_id)
     except Exception as err:  # gymnasium raises several types for unknown ids
         raise UserError(f"MO-Gymnasium cannot make '{gym_id}': {err}") from None
-    n = int(env.unwrapped.reward_space.shape[0])
+    n = int(env.unwrapped.reward_space.shape[0])  # type: ignore[attr-defined]  # MO-Gymnasium's
     env.close()
     objectives = [
         Objective(

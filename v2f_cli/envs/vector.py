@@ -16,6 +16,8 @@ loop too and AsyncVectorEnv was slower on two cores.
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import gymnasium as gym
 import numpy as np
 
@@ -51,8 +53,9 @@ class VectorRewardEnv:
         self._envs = [env.unwrapped for env in self._wrapped]
         spec = self._wrapped[0].spec
         self.time_limit = None if spec is None else spec.max_episode_steps
-        self.single_observation_space = self._wrapped[0].observation_space
-        self.single_action_space = self._wrapped[0].action_space
+        # Box spaces: the actor is a diagonal Gaussian on flat observations.
+        self.single_observation_space = cast(gym.spaces.Box, self._wrapped[0].observation_space)
+        self.single_action_space = cast(gym.spaces.Box, self._wrapped[0].action_space)
         self.n_objectives = preset.n_objectives
         self._obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
         self.tracker = EpisodeTracker(num_envs, self.n_objectives)
@@ -82,7 +85,7 @@ class VectorRewardEnv:
         for i, env in enumerate(self._envs):
             obs, r, term, trunc, info = env.step(actions[i])
             rewards[i] = reward_vector(self.preset, r, info)
-            scalar[i] = float(np.sum(r)) if self.preset.source == "mo-gymnasium" else float(r)
+            scalar[i] = float(np.sum(np.asarray(r)))  # MO-Gymnasium's reward is the vector
             terminated[i] = bool(term)
             truncated[i] |= bool(trunc)
             final_obs[i] = np.ravel(obs)
@@ -115,7 +118,7 @@ class VectorRewardEnv:
             env.close()
 
 
-def _single_env_state(base: gym.Env) -> dict:
+def _single_env_state(base: Any) -> dict:
     """Simulator and RNG state of one (unwrapped) copy: MuJoCo or the toy task."""
     state: dict = {"rng": base.np_random.bit_generator.state}
     if isinstance(base, ToyTradeoffEnv):
@@ -136,7 +139,7 @@ def _single_env_state(base: gym.Env) -> dict:
     return state
 
 
-def _set_single_env_state(base: gym.Env, state: dict) -> None:
+def _set_single_env_state(base: Any, state: dict) -> None:
     # The time limit's count is the tracker's episode length (restored with it);
     # checkpoints from before kept an "elapsed" entry here, which equals it.
     base.np_random.bit_generator.state = state["rng"]

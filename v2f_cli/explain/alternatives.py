@@ -208,7 +208,7 @@ def find_alternatives(
             target = chosen[i] + k * step[i]
             if target > cap[i] + tolerance(cap[i]):
                 break
-            feasible = _meets(pool[:, i], target)
+            feasible = np.asarray(_meets(pool[:, i], target))
             if not np.any(feasible):
                 break  # the feasible set only shrinks as the target rises
             best = next(r for r in ranked if feasible[r])

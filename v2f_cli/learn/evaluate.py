@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -52,7 +53,10 @@ def run_episodes(
 ) -> list[EpisodeResult]:
     """Play ``episodes`` deterministic episodes; episode k is seeded with ``seed + k``."""
     env = make_single_env(preset)
-    low, high = env.action_space.low, env.action_space.high
+    space = env.action_space
+    if not isinstance(space, gym.spaces.Box):
+        raise ValueError(f"{preset.name}: the actor needs a Box action space")
+    low, high = space.low, space.high
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one small MLP per step: threads only add overhead
     results: list[EpisodeResult] = []
@@ -64,10 +68,10 @@ def run_episodes(
             scalar, length = 0.0, 0
             while True:
                 action = policy.act(np.ravel(obs)[None, :])[0]
-                action = np.clip(action, low, high).reshape(env.action_space.shape)
+                action = np.clip(action, low, high).reshape(space.shape)
                 obs, reward, terminated, truncated, info = env.step(action)
                 returns += reward_vector(preset, reward, info)
-                scalar += float(np.sum(reward))
+                scalar += float(np.sum(np.asarray(reward)))
                 length += 1
                 if terminated or truncated:
                     break

@@ -80,7 +80,9 @@ class CcsRecord(Record, AolsSummary):
     measured_raw: list[float]
     entered: bool
     snapshot: str | None
-    members: list[CcsRecordMember]
+    # Narrows AolsSummary's members: the label is the learner's policy (pydantic
+    # validates it as such; mypy sees an override of the base's field type).
+    members: list[CcsRecordMember]  # type: ignore[assignment]
 
 
 class EvalRecord(Record):

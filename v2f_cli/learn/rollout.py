@@ -94,6 +94,8 @@ class RolloutCollector:
         cut_at: list[tuple[int, np.ndarray]] = []
         cut_obs: list[np.ndarray] = []
         inv_scale = None if scales is None else 1.0 / np.asarray(scales)
+        if self.obs is None:
+            raise RuntimeError("start() or resume() the collector before collecting")
         obs = self._normalize(self.obs, update=not self.obs_counted)
         self.obs_counted = True
         for t in range(t_steps):

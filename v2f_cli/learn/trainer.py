@@ -38,7 +38,7 @@ from v2f_cli.learn.selection import best_member, rank_members
 from v2f_cli.learn.snapshots import save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
-from v2f_cli.registry.run_record import RunSummary
+from v2f_cli.registry.run_record import RunSummary, Status
 from v2f_cli.registry.runs import RunFolder
 
 #: Scales below this share of the largest one are raised to it (an objective that
@@ -72,7 +72,7 @@ class Progress:
 
 @dataclass
 class TrainResult:
-    status: str  # finished | interrupted
+    status: Status  # finished | interrupted
     summary: RunSummary | None = None
 
 
@@ -161,7 +161,14 @@ class Trainer:
         the very first rollout, which fixes the objective scales, is collected first."""
         if self.scales is None:
             self._pending = self.timed_rollout()
-        return self.schedule.start_segment(seg, self.scales)
+        return self.schedule.start_segment(seg, self.fixed_scales)
+
+    @property
+    def fixed_scales(self) -> np.ndarray:
+        """The objective scales, once the first rollout has fixed them."""
+        if self.scales is None:
+            raise RuntimeError("the objective scales are fixed by the first rollout")
+        return self.scales
 
     def next_rollout(self) -> tuple[Rollout, float]:
         if self._pending is not None:
@@ -254,7 +261,7 @@ class Trainer:
         self.segment_episodes = []
         if raw is None:  # no episode ended in the segment: nothing was measured
             return
-        value = raw / self.scales
+        value = raw / self.fixed_scales
         result = self.schedule.end_segment(seg, self.weight, raw, value)
         if result is None:  # the schedule keeps no CCS
             return
@@ -282,7 +289,7 @@ class Trainer:
             "env": self.preset.name,
             "step": self.step,
             "weight": self.weight.tolist(),
-            "objective_scales": self.scales.tolist(),
+            "objective_scales": self.fixed_scales.tolist(),
             "measured_raw": None if raw is None else raw.tolist(),
             "measured": None if value is None else value.tolist(),
             "hidden": list(self.cfg.hidden),

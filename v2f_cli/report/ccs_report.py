@@ -54,14 +54,14 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
     # The run's own ranking (held-out replays when it selected by evaluation).
     ranked = {m.snapshot: m for m in summary.ccs}
     members = []
-    for m in last.members:
-        policy = m.label
+    for member in last.members:
+        policy = member.label
         training = None if preference is None else float(np.dot(preference, policy.raw))
         kept = ranked.get(policy.snapshot)
         entry = {
             "snapshot": policy.snapshot,
             "raw": policy.raw,
-            "value": m.value,
+            "value": member.value,
             "weight": policy.weight,
             "utility": training if kept is None else kept.utility,
             "utility_training": training,

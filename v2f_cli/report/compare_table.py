@@ -63,20 +63,21 @@ def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFol
 
     chosen: dict[str, tuple[RunFolder, RunRecord]] = {}
     for ref in refs:
+        opened: RunFolder | None
         try:
-            folder = open_run(ref, runs_dir)
+            opened = open_run(ref, runs_dir)
         except UserError:
-            folder = None
-        if folder is None:
+            opened = None
+        if opened is None:
             for found in _runs_labelled(ref, finished, env):
                 chosen[found[1].id] = found
             continue
-        record = folder.load()
+        record = opened.load()
         if record.status != "finished":
             raise UserError(
                 f"run {record.id} is {shown_status(record)}; compare takes finished runs"
             )
-        chosen[record.id] = (folder, record)
+        chosen[record.id] = (opened, record)
     picked = list(chosen.values())
     envs = sorted({r.env for _, r in picked})
     if env is not None and envs != [env]:
