@@ -126,6 +126,15 @@ class TrainConfig(BaseModel):
         gt=0,
         description="Weights each phase explores (a segment is a run of PPO iterations).",
     )
+    reuse: Literal["last", "best"] = Field(
+        "last",
+        description=(
+            "Which policy a PPO_CCS segment starts from: last (the paper's one actor carries "
+            "over) or best (the member of S with the highest w.V for the segment's weight w: "
+            "its actor, critics and observation statistics, with a fresh optimiser; OLS with "
+            "policy reuse)."
+        ),
+    )
     aols_epsilon: float = Field(
         1e-3, ge=0, description="AOLS improvement threshold, in normalised objective units."
     )

@@ -74,7 +74,9 @@ class PPOCCS:
         order = [preset.objective_index(name) for name in names]
         shares = cfg.phase_shares or [1.0] * len(order)
         segments = plan_segments(cfg.iterations, order, shares, cfg.segments_per_phase)
-        return AolsSchedule(segments, preset.objective_names, cfg.weights, cfg.aols_epsilon)
+        return AolsSchedule(
+            segments, preset.objective_names, cfg.weights, cfg.aols_epsilon, cfg.reuse
+        )
 
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}

@@ -72,6 +72,11 @@ class WeightSchedule(Protocol):
         """The weight (on the simplex, normalised objectives) to train ``seg`` under."""
         ...
 
+    def start_policy(self, weight: np.ndarray) -> str | None:
+        """The snapshot a segment under ``weight`` starts from, or None: go on from the
+        policy as it is (policy reuse, ``--reuse``)."""
+        ...
+
     def end_segment(
         self, seg: Segment, weight: np.ndarray, raw: np.ndarray, value: np.ndarray
     ) -> SegmentResult | None:
@@ -143,6 +148,9 @@ class FixedWeight:
         w[self.objective] = 1.0
         return w
 
+    def start_policy(self, weight: np.ndarray) -> None:
+        return None
+
     def end_segment(self, seg, weight, raw, value) -> None:
         return None
 
@@ -174,6 +182,8 @@ class AolsSchedule:
 
     ``mode``: ``marginal`` (AOLS, the paper's method), ``corner`` (the corner
     weights in turn, no optimistic bound) or ``fixed`` (W stays the identity).
+    ``reuse``: ``last`` (the one actor carries over) or ``best`` (a segment
+    starts from the member of S that is best for its weight).
     """
 
     def __init__(
@@ -182,11 +192,13 @@ class AolsSchedule:
         objective_names: list[str],
         mode: str,
         epsilon: float,
+        reuse: str = "last",
     ):
         self.segments = segments
         self.names = objective_names
         self.n = len(objective_names)
         self.mode = mode
+        self.reuse = reuse
         self.aols = AOLS(self.n, epsilon=epsilon, mode="corner" if mode == "corner" else "marginal")
         self.W = np.eye(self.n)
 
@@ -204,6 +216,15 @@ class AolsSchedule:
         if w is not None:
             self.W[i] = w
         return self.W[i].copy()
+
+    def start_policy(self, weight: np.ndarray) -> str | None:
+        """``best``: the member of S with the highest w.V (normalised values; the first
+        of equals), as in OLS with policy reuse (Roijers 2016; Mossalam et al. 2016)."""
+        members = self.aols.members
+        if self.reuse != "best" or not members:
+            return None
+        best = max(members, key=lambda m: float(np.dot(weight, m.value)))
+        return CcsPolicy.model_validate(best.label).snapshot
 
     def end_segment(
         self, seg: Segment, weight: np.ndarray, raw: np.ndarray, value: np.ndarray

@@ -104,6 +104,9 @@ class Trainer:
         self.segment_episodes: list[list[float]] = []  # raw returns, this segment
         self.last_episodes: list[list[float]] = []  # raw returns, last iteration
         self.snapshots: list[str] = []
+        # The CCS member the model equals right now (saved at a segment end, not trained
+        # since), so that reusing it is no switch at all.
+        self.policy_source: str | None = None
         # The rollout that fixed the objective scales, before its iteration's weight
         # was known, with the seconds it took: that iteration's rollout.
         self._pending: tuple[Rollout, float] | None = None
@@ -121,6 +124,7 @@ class Trainer:
         for seg in self.segments[self.segment_index :]:
             if self.segment_iteration == 0:
                 self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
+                self.continue_from(self.schedule.start_policy(self.weight))  # --reuse
             while self.segment_iteration < seg.iterations:
                 rollout, rollout_seconds = self.next_rollout()  # trajectories with pi_k
                 t0 = time.perf_counter()
@@ -163,6 +167,19 @@ class Trainer:
             self._pending = self.timed_rollout()
         return self.schedule.start_segment(seg, self.fixed_scales)
 
+    def continue_from(self, snapshot: str | None) -> None:
+        """Policy reuse: go on from a stored CCS member (its actor, critics and observation
+        statistics) instead of the policy as it is. The optimiser starts afresh: Adam's
+        moments were estimated along another policy's updates."""
+        if snapshot is None or snapshot == self.policy_source:
+            return  # nothing to switch to, or the model is that member already
+        tensors, meta = load_checkpoint(self.folder.policies / f"{snapshot}.pt")
+        self.model.load_state_dict(tensors["model"])
+        if self.obs_norm is not None:
+            self.obs_norm.load_state_dict(meta["obs_norm"])
+        self.optimizer = make_optimizer(self.model, self.cfg.ppo)
+        self.policy_source = snapshot
+
     @property
     def fixed_scales(self) -> np.ndarray:
         """The objective scales, once the first rollout has fixed them."""
@@ -202,6 +219,7 @@ class Trainer:
             values=rollout.values.flatten(0, 1),
         )
         weight = torch.as_tensor(self.weight, dtype=torch.float32)
+        self.policy_source = None
         return ppo_update(self.model, self.optimizer, batch, weight, self.cfg.ppo, self.gen).stats
 
     def log_iteration(
@@ -267,6 +285,7 @@ class Trainer:
             return
         if result.entered:
             self.save_policy(result.snapshot, raw, value)
+            self.policy_source = result.snapshot
         log.write(
             rec.TOPIC_CCS,
             rec.CcsRecord(
@@ -367,6 +386,7 @@ class Trainer:
             "segment_episodes": self.segment_episodes,
             "last_episodes": self.last_episodes,
             "snapshots": self.snapshots,
+            "policy_source": self.policy_source,
         }
         save_checkpoint(self.folder.last_checkpoint, tensors, meta)
 
@@ -392,3 +412,4 @@ class Trainer:
         self.segment_episodes = meta["segment_episodes"]
         self.last_episodes = meta["last_episodes"]
         self.snapshots = meta["snapshots"]
+        self.policy_source = meta.get("policy_source")
