@@ -11,7 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench import bench_aols, bench_ccs, bench_log
+from bench import bench_aols, bench_ccs, bench_log, bench_startup
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -24,7 +24,9 @@ def main(argv: list[str] | None = None) -> None:
     def to(name: str) -> list[str]:
         return ["--out", str(out / name)] if quick else []
 
-    print("== throughput: v2f against Stable-Baselines3 and the raw stepping ceiling ==")
+    print("== start-up time of the read-only commands ==")
+    bench_startup.main((["--quick"] if quick else []) + to("startup.json"))
+    print("\n== throughput: v2f against Stable-Baselines3 and the raw stepping ceiling ==")
     small = ["--iterations", "1", "--reps", "1", "--num-steps", "256"]
     bench_throughput.main((small if quick else []) + to("throughput.json"))
     print("\n== one iteration, per engine: stepping, rollout, update ==")
