@@ -1,7 +1,9 @@
 """Every setting of `v2f train`, as pydantic models: the field descriptions are the docs.
 
 A config file (TOML or JSON) is validated against :class:`TrainConfig`; an
-unknown key is refused by name. The resolved config is stored whole in run.json.
+unknown key is refused by name, with the known keys it most likely meant
+(:func:`suggest_keys`). :func:`config_toml` writes a config as the TOML file that
+`v2f train --print-config` prints. The resolved config is stored whole in run.json.
 """
 
 from __future__ import annotations

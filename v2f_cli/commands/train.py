@@ -128,7 +128,7 @@ def train(
     """Train PPO_CCS (one actor, a critic per objective, IORM rows set by AOLS) or PPO."""
     root = resolve_runs_dir(runs_dir)
     out = stdout_console()
-    cfg = None
+    cfg: TrainConfig | None = None
     if resume is not None:
         given = [env, algo, objective, weights, steps, envs, num_steps, seed, prefer, config]
         given.append(engine)
@@ -158,11 +158,11 @@ def train(
     # Training needs torch and the simulators: they load from here on, not at start-up.
     from v2f_cli.learn.session import StopFlag, TrainingFailed, reopen_run, run_training, start_run
 
-    if cfg is None:
+    if resume is not None:
         folder = open_run(resume, root)
         trainer = reopen_run(folder)
         resumed = True
-    else:
+    elif cfg is not None:
         folder, trainer = start_run(cfg, root)
         resumed = False
     record = folder.load()
