@@ -26,6 +26,7 @@ METHODS = {
     "PPO (Rsurv)": ["--algo", "ppo", "--objective", "survive"],
     "PPO (env reward)": ["--algo", "ppo", "--objective", "env"],
     "PPO_CCS": ["--algo", "ppo-ccs"],
+    "PPO_CCS (reuse last)": ["--algo", "ppo-ccs", "--reuse", "last"],
 }
 RESULTS = Path(__file__).parent / "results" / "reproduce.json"
 
@@ -37,11 +38,12 @@ def run_id_in(log: Path) -> str | None:
 
 
 def run_one(label: str, seed: int, args: argparse.Namespace, log_dir: Path) -> dict:
-    cmd = [sys.executable, "-m", "v2f_cli", "train", "ant", *METHODS[label]]
+    cmd = [sys.executable, "-m", "v2f_cli", "train", args.env, *METHODS[label]]
     cmd += ["--steps", str(args.steps), "--seed", str(seed), "--runs-dir", str(args.runs_dir)]
     if args.config is not None:
         cmd += ["--config", str(args.config)]
-    log = log_dir / f"{label.replace(' ', '_').replace('(', '').replace(')', '')}-s{seed}.log"
+    name = "".join(c if c.isalnum() else "_" for c in label)
+    log = log_dir / f"{args.env}-{name}-s{seed}.log"
     start = time.time()
     with open(log, "w") as out:
         rc = subprocess.call(cmd, stdout=out, stderr=subprocess.STDOUT)
@@ -59,6 +61,7 @@ def run_one(label: str, seed: int, args: argparse.Namespace, log_dir: Path) -> d
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="ant")
     parser.add_argument("--steps", type=int, default=1_000_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--jobs", type=int, default=2)

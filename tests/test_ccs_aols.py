@@ -212,3 +212,27 @@ def test_set_v_max_changes_the_bound_and_round_trips():
     assert a.marginal_weight == pytest.approx([0.5, 0.5])
     b = AOLS.from_dict(json.loads(json.dumps(a.to_dict())))
     assert b.v_max.tolist() == [0.8, 0.8] and b.delta_max == pytest.approx(0.3)
+
+
+def test_one_point_that_later_segments_fall_short_of_is_not_a_complete_ccs():
+    """The mo-halfcheetah collapse: training under e_1 reached p; under e_2 it fell
+    short of p (q is dominated by p), so S = {p} and both corners are explored. Trusting
+    the solver to epsilon there made the improvement epsilon everywhere and AOLS reported
+    a complete CCS although the known front (1, 0), (0.2, 0.9) beats p at e_2."""
+    p, q = np.array([0.8, 0.3]), np.array([0.5, 0.1])
+    aols = AOLS(2, epsilon=1e-3)
+    aols.add_solution([1, 0], p)
+    aols.add_solution([0, 1], q)
+    assert as_set(aols.values) == {tuple(p)} and len(aols.unexplored_extremes) == 0
+    # at e_2 the solver reached 0.1 where S reaches 0.3: it was at least 0.2 from optimal
+    assert aols.solver_slack(scalarised_max(aols.values, aols.explored_weights)).tolist() == [
+        pytest.approx(1e-3),
+        pytest.approx(0.2),
+    ]
+    assert not aols.converged and aols.delta_max == pytest.approx(0.2)
+    assert aols.delta_r > 0.3 and np.allclose(aols.next_weight(), [0, 1])
+    # the exact solver at e_2 then finds the front's point and closes that gap
+    aols.add_solution([0, 1], np.array([0.2, 0.9]))
+    assert len(aols.values) == 2
+    run_to_convergence(aols, np.array([[1.0, 0.0], [0.2, 0.9], p]))
+    assert aols.converged

@@ -39,6 +39,19 @@ def test_json_is_the_log_and_the_record(runs):
     assert np.all(np.diff([h["episodes"] for h in data["history"]]) >= 0)
     assert [r["W"] for r in data["iorm"]] == [d["W"] for d in iorm]
     assert data["plot"] is None
+    # front quality of the evaluated CCS (10 episodes from seed 0, from the eval cache)
+    front = data["front"]
+    names = list(dict.fromkeys([*(m["snapshot"] for m in summary["ccs"]), summary["selected"]]))
+    assert front["evaluated"] == names and front["policies"] == len(names)
+    assert (front["episodes"], front["seed"]) == (10, 0)
+    from v2f_cli.ccs.metrics import eum_weights, expected_utility, hypervolume
+
+    means = np.array(
+        [json.loads((root / ccs / "eval" / f"{n}-n10-s0.json").read_text())["mean"] for n in names]
+    )
+    z = (means - np.asarray(front["scale"]["reference"])) / np.asarray(front["scale"]["span"])
+    assert front["hypervolume"] == pytest.approx(hypervolume(z, np.zeros(2)))
+    assert front["expected_utility"] == pytest.approx(expected_utility(z, eum_weights(2, 100, 0)))
 
 
 def test_table_and_plot(runs, tmp_path):
@@ -46,7 +59,13 @@ def test_table_and_plot(runs, tmp_path):
     png = tmp_path / "ccs.png"
     result = runner.invoke(app, ["ccs", ccs, "--plot", str(png)])
     assert result.exit_code == 0, result.output
-    for word in ("Corner weights", "Delta_r over training", "(selected)", "marginal"):
+    for word in (
+        "Corner weights",
+        "Delta_r over training",
+        "(selected)",
+        "marginal",
+        "hypervolume",
+    ):
         assert word in result.stdout
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"

@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 from outputs_runs import one_error_line
 from typer.testing import CliRunner
 
@@ -48,8 +49,21 @@ def test_default_is_latest_run_of_each_label_with_cached_numbers(runs):
 
 def test_every_format_carries_the_same_numbers(runs):
     data = json.loads(compare())
-    rows = list(csv.DictReader(io.StringIO(compare(fmt="csv"))))
+    every = list(csv.DictReader(io.StringIO(compare(fmt="csv"))))
+    rows = [r for r in every if r["objective"] in data["rows"]]
     assert len(rows) == len(data["rows"]) * len(data["columns"])
+    front_rows = [r for r in every if r["objective"] not in data["rows"]]
+    assert len(front_rows) == 4 * len(data["columns"])
+    for r in front_rows:
+        front = next(c for c in data["columns"] if c["label"] == r["label"])["front"]
+        expected = {
+            "hypervolume": (front["hypervolume_mean"], front["hypervolume_std"]),
+            "expected utility": (front["expected_utility_mean"], front["expected_utility_std"]),
+            "hypervolume, union": (front["union"]["hypervolume"], None),
+            "expected utility, union": (front["union"]["expected_utility"], None),
+        }[r["objective"]]
+        assert float(r["mean"]) == expected[0]
+        assert (r["std"] == "") if expected[1] is None else float(r["std"]) == expected[1]
     for r in rows:
         col = next(c for c in data["columns"] if c["label"] == r["label"])
         i = data["rows"].index(r["objective"])
@@ -59,7 +73,15 @@ def test_every_format_carries_the_same_numbers(runs):
     md = [line for line in compare(fmt="markdown").splitlines() if line.startswith("|")]
     header = [c.strip() for c in md[0].strip("|").split("|")]
     assert header[1].startswith("PPO (R1) (1 run, 2 ep.)")
-    for line, (i, row) in zip(md[2:], enumerate(data["rows"]), strict=True):
+    n_rows = len(data["rows"])
+    assert [line.split("|")[1].strip() for line in md[2 + n_rows :]] == [
+        "hypervolume",
+        "expected utility",
+        "hypervolume, union",
+        "expected utility, union",
+        "policies, union",
+    ]
+    for line, (i, row) in zip(md[2 : 2 + n_rows], enumerate(data["rows"]), strict=True):
         cells = [c.strip() for c in line.strip("|").split("|")]
         assert cells[0] == row
         for cell, col in zip(cells[1:], data["columns"], strict=True):
@@ -69,9 +91,52 @@ def test_every_format_carries_the_same_numbers(runs):
     assert r"\begin{tabular}{lrr}" in tex and r"PPO\_CCS" in tex
     col = data["columns"][1]
     assert f"${col['mean'][0]:.2f} \\pm {col['std'][0]:.2f}$" in tex
+    hv = col["front"]
+    assert f"${hv['hypervolume_mean']:.4f} \\pm {hv['hypervolume_std']:.4f}$" in tex
 
     table = compare(fmt="table")
     assert "PPO_CCS" in table and "episode length" in table
+
+
+def test_front_quality_is_the_ccs_engines_metrics_of_the_evaluated_policies(runs):
+    from v2f_cli.ccs.metrics import eum_weights, expected_utility, hypervolume
+
+    root, ccs, ppo = runs
+    data = json.loads(compare())
+
+    def offered(run):
+        summary = json.loads((root / run / "run.json").read_text())["summary"]
+        names = list(dict.fromkeys([*(m["snapshot"] for m in summary["ccs"]), summary["selected"]]))
+        return np.array(
+            [
+                json.loads((root / run / "eval" / f"{n}-n2-s0.json").read_text())["mean"]
+                for n in names
+            ]
+        )
+
+    values = {run: offered(run) for run in (ppo, ccs)}
+    assert len(values[ppo]) == 1 and len(values[ccs]) >= 2  # PPO: its one policy
+    # toy has no front block: reference and spans from the range of every policy compared
+    every = np.concatenate(list(values.values()))
+    lo, hi = every.min(axis=0), every.max(axis=0)
+    ref = lo - 0.01 * (hi - lo)
+    scale = data["front_scale"]
+    assert scale["source"] == "range"
+    np.testing.assert_allclose(scale["reference"], ref)
+    np.testing.assert_allclose(scale["span"], hi - ref)
+    for col, run in zip(data["columns"], [ppo, ccs], strict=True):
+        z = (values[run] - ref) / (hi - ref)
+        (per_run,) = col["front"]["per_run"]
+        assert per_run["policies"] == len(z)
+        assert per_run["hypervolume"] == pytest.approx(hypervolume(z, np.zeros(2)))
+        assert per_run["expected_utility"] == pytest.approx(
+            expected_utility(z, eum_weights(2, 100, 0))
+        )
+        assert col["front"]["hypervolume_std"] == 0.0  # one run per column
+        assert col["front"]["union"] == per_run
+    # the CCS holds the trade-offs, the one PPO policy is a single point
+    ccs_col = data["columns"][1]["front"]
+    assert ccs_col["union"]["hypervolume"] > 0
 
 
 def test_a_label_pools_its_runs(runs):

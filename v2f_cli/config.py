@@ -129,7 +129,7 @@ class TrainConfig(BaseModel):
         description="Weights each phase explores (a segment is a run of PPO iterations).",
     )
     reuse: Literal["last", "best"] = Field(
-        "last",
+        "best",
         description=(
             "Which policy a PPO_CCS segment starts from: last (the paper's one actor carries "
             "over) or best (the member of S with the highest w.V for the segment's weight w: "

@@ -20,6 +20,12 @@ Two choices the design leaves open, made here:
   improvement at an explored weight is epsilon itself, never below it. ``converged``
   is therefore Delta_max <= epsilon (plus float rounding, 1e-9 of the value scale),
   not a strict "<", which would never hold. With epsilon = 0 it means Delta_max ~ 0.
+* The solver is approximate (PPO for a few iterations), and it can fall short of what
+  S already reaches at the weight it was trained under. Such a weight bounds the
+  optimistic LP only up to that shortfall (:meth:`AOLS.solver_slack`), not up to
+  epsilon: otherwise one good point that every later segment failed to beat makes
+  every corner look explored and the improvement epsilon, and AOLS reports a complete
+  CCS (measured on mo-halfcheetah: one member, Delta_r 0, dominated by plain PPO).
 * S is the CCS over the whole simplex, not just the region: a member optimal only
   outside R_i is kept for the next phase. The region only restricts which weights are
   proposed (extremes, corners, the marginal weight).
@@ -229,11 +235,21 @@ class AOLS:
         W = self.explored_weights
         u = scalarised_max(S, W) if len(W) else np.zeros(0)
         bounds, deltas = improvements(
-            corners.weights, corners.values, W, u, self.epsilon, self.v_max
+            corners.weights, corners.values, W, u, self.solver_slack(u), self.v_max
         )
         deltas = np.maximum(deltas, 0.0)  # V_US >= V*_S in exact arithmetic
         self._cache = _Derived(corners, bounds, deltas, ext[left])
         return self._cache
+
+    def solver_slack(self, u: np.ndarray) -> np.ndarray:
+        """The slack of each explored weight's constraint: epsilon, or more where the
+        solver fell short. Training under w' that reached w'.v while S already reaches
+        u' = V*_S(w') was at least u' - w'.v from optimal there, so it is no evidence
+        that nothing beats S at w' by more than epsilon."""
+        if not self._explored:
+            return np.zeros(0)
+        reached = np.array([float(e.weight @ e.value) for e in self._explored])
+        return np.maximum(self.epsilon, u - reached)
 
     def _is_explored(self, w: np.ndarray) -> bool:
         W = self.explored_weights

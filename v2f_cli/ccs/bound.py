@@ -2,12 +2,13 @@
 
 At a weight w_c the best any policy could still do, given what is known, is
 
-    V_US(w_c) = max_v  w_c.v   s.t.  w'.v <= V*_S(w') + epsilon  for every explored w',
+    V_US(w_c) = max_v  w_c.v   s.t.  w'.v <= V*_S(w') + eps_w'  for every explored w',
                                    v <= v_max                  (per objective, optional)
 
 (the maximal possible improvement of optimistic linear support: Roijers, Whiteson and
 Oliehoek 2015, "Computing Convex Coverage Sets for Faster Multi-objective
-Coordination", JAIR 52; epsilon is the slack of an approximate solver). u' is
+Coordination", JAIR 52; eps_w' is the slack of an approximate solver at w', one
+number for all or one per explored weight). u' is
 V*_S(w') *now*, not the value seen when w' was explored: PPO keeps improving, and a
 stale u' would cap the bound below what S already reaches. Without v_max the LP is
 unbounded at any weight outside the cone of explored weights, so an unexplored
@@ -28,7 +29,7 @@ def optimistic_bound(
     weight: np.ndarray,
     explored_weights: np.ndarray,
     explored_values: np.ndarray,
-    epsilon: float,
+    epsilon: float | np.ndarray,
     v_max: np.ndarray | None = None,
 ) -> float:
     """V_US(weight); +inf when the LP is unbounded.
@@ -113,7 +114,7 @@ def bounds_at(
     weights: np.ndarray,
     explored_weights: np.ndarray,
     explored_values: np.ndarray,
-    epsilon: float,
+    epsilon: float | np.ndarray,
     v_max: np.ndarray | None = None,
 ) -> np.ndarray:
     """V_US at each row of ``weights`` (shape (m, I)), +inf where unbounded.
@@ -150,7 +151,7 @@ def improvements(
     corner_values: np.ndarray,
     explored_weights: np.ndarray,
     explored_values: np.ndarray,
-    epsilon: float,
+    epsilon: float | np.ndarray,
     v_max: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(V_US, Delta = V_US - V*_S) at each corner weight; both +inf where unbounded."""

@@ -16,7 +16,16 @@ from rich.table import Table
 
 from v2f_cli.commands.console import print_json, stdout_console
 from v2f_cli.commands.errors import fail, user_errors
-from v2f_cli.commands.options import RunsDir, TableOrJson, TableOrJsonFormat
+from v2f_cli.commands.options import (
+    EPISODES,
+    SEED,
+    Episodes,
+    RunsDir,
+    Seed,
+    TableOrJson,
+    TableOrJsonFormat,
+)
+from v2f_cli.commands.progress import episode_bar
 from v2f_cli.errors import UserError
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
 
@@ -103,6 +112,8 @@ def ccs(
             show_default=False,
         ),
     ] = None,
+    episodes: Episodes = EPISODES,
+    seed: Seed = SEED,
     runs_dir: RunsDir = None,
 ) -> None:
     """The CCS of a run (S, corner weights, Delta_r) or of value vectors (--points)."""
@@ -111,7 +122,7 @@ def ccs(
     if run is not None:
         if ref is not None:
             raise UserError("--ref is for --points")
-        return _ccs_of_run(run, output_format, plot, runs_dir)
+        return _ccs_of_run(run, output_format, plot, runs_dir, episodes, seed)
     if plot is not None:
         raise UserError("--plot is for 'v2f ccs RUN'")
     if points is None:
@@ -131,11 +142,23 @@ def ccs(
     console.print(f"hypervolume {result['hypervolume']:.6g} (reference point {ref_text})")
 
 
-def _ccs_of_run(run: str, output_format: TableOrJson, plot: Path | None, runs_dir) -> None:
+def _ccs_of_run(
+    run: str, output_format: TableOrJson, plot: Path | None, runs_dir, episodes: int, seed: int
+) -> None:
     from v2f_cli.report import ccs_report
 
     folder = open_run(run, resolve_runs_dir(runs_dir))
-    data = ccs_report.ccs_run_data(folder, folder.load())
+    record = folder.load()
+    data = ccs_report.ccs_run_data(folder, record)
+    data["front"] = None  # a run still training has no final CCS to evaluate yet
+    if record.status == "finished" and record.summary.ccs:
+        from v2f_cli.envs.presets import get_preset
+        from v2f_cli.learn.evaluate import evaluate_policies
+
+        offered = list(dict.fromkeys([*record.summary.ccs_snapshots, str(record.summary.selected)]))
+        with episode_bar(f"evaluating {record.id}") as on_episode:
+            done = evaluate_policies(folder, record, offered, episodes, seed, on_episode)
+        data["front"] = ccs_report.front_data(get_preset(record.env), done, episodes, seed)
     if plot is not None:
         from v2f_cli.report.plots import ccs_figure
 

@@ -18,6 +18,7 @@ from v2f_cli.commands.options import (
     Seed,
 )
 from v2f_cli.commands.progress import episode_bar
+from v2f_cli.envs.presets import get_preset
 from v2f_cli.registry.eval_cache import resolve_policy
 from v2f_cli.registry.runs import resolve_runs_dir
 
@@ -51,10 +52,13 @@ def compare(
     evals = []
     for folder, record in picked:
         policy = resolve_policy(folder, record, "selected")
+        # Every policy the run offers, for its front quality: the CCS and the selected one.
+        offered = list(dict.fromkeys([*record.summary.ccs_snapshots, policy]))
         with episode_bar(f"evaluating {record.id}") as on_episode:
-            done = evaluate_policies(folder, record, [policy], episodes, seed, on_episode)[policy]
-        evals.append(ct.RunEval(record, done.result, str(done.path)))
-    data = ct.compare_data(evals)
+            done = evaluate_policies(folder, record, offered, episodes, seed, on_episode)
+        values = [done[p].result.mean for p in offered]
+        evals.append(ct.RunEval(record, done[policy].result, str(done[policy].path), values))
+    data = ct.compare_data(evals, get_preset(picked[0][1].env))
     if output_format is CompareFormat.table:
         stdout_console().print(ct.compare_table(data))
     elif output_format is CompareFormat.json:

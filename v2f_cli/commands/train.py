@@ -102,6 +102,7 @@ def train(
     num_steps: Annotated[int | None, setting_option("--num-steps", "num_steps")] = None,
     seed: Annotated[int | None, setting_option("--seed", "seed")] = None,
     engine: Annotated[str | None, setting_option("--engine", "engine")] = None,
+    reuse: Annotated[str | None, setting_option("--reuse", "reuse")] = None,
     prefer: Annotated[str | None, setting_option("--prefer", "prefer")] = None,
     config: Annotated[
         Path | None,
@@ -131,7 +132,7 @@ def train(
     cfg: TrainConfig | None = None
     if resume is not None:
         given = [env, algo, objective, weights, steps, envs, num_steps, seed, prefer, config]
-        given.append(engine)
+        given += [engine, reuse]
         if any(x is not None for x in given) or print_config:
             raise UserError("--resume takes the run's own settings; give no other options")
     else:
@@ -149,6 +150,7 @@ def train(
             "seed": seed,
             "prefer": prefer,
             "engine": engine,
+            "reuse": reuse,
         }
         values |= {k: v for k, v in cli.items() if v is not None}
         cfg = build_config(values)

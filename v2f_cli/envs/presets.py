@@ -23,7 +23,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from v2f_cli.envs.vocab import Objective, Vocabulary
 from v2f_cli.errors import UserError
@@ -52,6 +52,22 @@ class EnvPoolSpec(BaseModel):
     )
 
 
+class FrontSpec(BaseModel):
+    """How front-quality figures read this env's values (raw units, one per objective).
+
+    Objective i is normalised to (v_i - reference_i) / span_i before the hypervolume
+    (against the origin) and the expected utility are computed, so that the figures
+    are comparable across runs and methods of the same env.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    reference: list[float] = Field(
+        description="The hypervolume's reference point: no better than any policy scores."
+    )
+    span: list[float] = Field(description="The normalising range above the reference (> 0).")
+
+
 class EnvPreset(BaseModel):
     """How to build one environment and name its objectives."""
 
@@ -69,6 +85,11 @@ class EnvPreset(BaseModel):
         default=None, description="The same task in EnvPool, for the envpool engine."
     )
     vocabulary: Vocabulary
+    front: FrontSpec | None = Field(
+        default=None,
+        description="Reference point and spans of front-quality figures; None: taken from "
+        "the range of the policies compared.",
+    )
 
     @property
     def objectives(self) -> list[Objective]:
@@ -81,6 +102,16 @@ class EnvPreset(BaseModel):
     @property
     def n_objectives(self) -> int:
         return len(self.vocabulary.objectives)
+
+    @model_validator(mode="after")
+    def _front_fits(self) -> EnvPreset:
+        if self.front is not None:
+            n = self.n_objectives
+            if len(self.front.reference) != n or len(self.front.span) != n:
+                raise ValueError(f"front.reference and front.span need {n} numbers each")
+            if min(self.front.span) <= 0:
+                raise ValueError("front.span must be positive")
+        return self
 
     def objective_index(self, name: str) -> int:
         """Index of an objective by name or short label; a UserError lists the valid ones."""

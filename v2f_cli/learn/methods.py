@@ -56,7 +56,10 @@ class PPOCCS:
     LABELS = {"marginal": "PPO_CCS", "corner": "PPO_CCS (corner)", "fixed": "PPO_CCS (fixed W)"}
 
     def label(self, cfg: TrainConfig, preset: EnvPreset) -> str:
-        return self.LABELS[cfg.weights]
+        label = self.LABELS[cfg.weights]
+        if cfg.reuse != TrainConfig.model_fields["reuse"].default:
+            label += f" (reuse {cfg.reuse})"  # a column of its own in comparisons
+        return label
 
     def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
         if preset.n_objectives < 2:

@@ -15,13 +15,15 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
-from v2f_cli.envs.presets import get_preset
+from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM, CcsRecord, IormRecord
+from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
+from v2f_cli.report.front import FrontScale, front_quality, front_scale, scale_note
 
 
 def no_ccs_message(record: RunRecord) -> str:
@@ -108,6 +110,21 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
     }
 
 
+def front_data(
+    preset: EnvPreset, evaluated: dict[str, Evaluated], episodes: int, seed: int
+) -> dict:
+    """Front quality of the run's evaluated policies (its CCS members and selected one)."""
+    values = np.asarray([e.result.mean for e in evaluated.values()])
+    scale = front_scale(preset, values)
+    return {
+        "evaluated": list(evaluated),
+        "episodes": episodes,
+        "seed": seed,
+        "scale": scale.model_dump(),
+        **front_quality(values, scale).model_dump(),
+    }
+
+
 def _num(x: float | None, digits: int = 4) -> str:
     return "inf" if x is None else f"{x:.{digits}f}"
 
@@ -191,9 +208,20 @@ def history_table(data: dict) -> Table:
 
 def summary_lines(data: dict) -> list[str]:
     mw = data["marginal_weight"]
+    front = data.get("front")
+    if front is None:
+        quality = "front quality: once the run has finished (it evaluates the final CCS)"
+    else:
+        quality = (
+            f"front quality of {front['policies']} "
+            f"evaluated policies ({front['episodes']} episodes from seed {front['seed']}): "
+            f"hypervolume {front['hypervolume']:.4f}, expected utility "
+            f"{front['expected_utility']:.4f}; {scale_note(FrontScale(**front['scale']))}"
+        )
     return [
         f"marginal weight {'none' if mw is None else _vec(mw, 4)}; "
         f"Delta_max {_num(data['delta_max'], 5)}, Delta_r {_num(data['delta_r'])}"
         + (" (converged)" if data["converged"] else ""),
         f"selected policy {data['selected'] or 'none yet'}",
+        quality,
     ]

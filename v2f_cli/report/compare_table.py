@@ -22,10 +22,12 @@ from pydantic import BaseModel
 from rich.markup import escape
 from rich.table import Table
 
+from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, list_runs, open_run, shown_status
+from v2f_cli.report.front import FrontQuality, FrontScale, front_quality, front_scale, scale_note
 
 ENV_RETURN = "env return"
 LENGTH = "episode length"
@@ -112,11 +114,13 @@ def _runs_labelled(
 
 @dataclass(frozen=True)
 class RunEval:
-    """One run's selected policy, evaluated."""
+    """One run's selected policy, evaluated, and the mean returns of every policy it
+    offers (its CCS members and the selected one; a PPO run, its one policy)."""
 
     record: RunRecord
     result: EvalResult
     cache_file: str
+    policy_values: list[list[float]]
 
 
 def _stats(x: np.ndarray) -> tuple[float, float]:
@@ -134,6 +138,18 @@ class ComparedRun(BaseModel):
     cache_file: str
 
 
+class ColumnFront(BaseModel):
+    """Front quality of a column: per run, mean ± std over its runs, and of the union of
+    its runs' policies."""
+
+    per_run: list[FrontQuality]
+    hypervolume_mean: float
+    hypervolume_std: float
+    expected_utility_mean: float
+    expected_utility_std: float
+    union: FrontQuality
+
+
 class ComparisonColumn(BaseModel):
     """One method label: mean ± std per row over the pooled episodes of its runs."""
 
@@ -143,6 +159,7 @@ class ComparisonColumn(BaseModel):
     runs: list[ComparedRun]
     mean: list[float]
     std: list[float]
+    front: ColumnFront
 
 
 class Comparison(BaseModel):
@@ -151,12 +168,30 @@ class Comparison(BaseModel):
     env: str
     rows: list[str]
     columns: list[ComparisonColumn]
+    front_scale: FrontScale
 
 
-def compare_data(evals: list[RunEval]) -> Comparison:
+def column_front(group: list[RunEval], scale: FrontScale) -> ColumnFront:
+    per_run = [front_quality(np.asarray(g.policy_values), scale) for g in group]
+    hv = np.array([f.hypervolume for f in per_run])
+    eu = np.array([f.expected_utility for f in per_run])
+    union = np.concatenate([np.asarray(g.policy_values, dtype=float) for g in group])
+    return ColumnFront(
+        per_run=per_run,
+        hypervolume_mean=float(hv.mean()),
+        hypervolume_std=float(hv.std()),
+        expected_utility_mean=float(eu.mean()),
+        expected_utility_std=float(eu.std()),
+        union=front_quality(union, scale),
+    )
+
+
+def compare_data(evals: list[RunEval], preset: EnvPreset) -> Comparison:
     """Rows, columns and pooled mean ± std; columns keep the order labels first appear."""
     if not evals:
         raise UserError("nothing to compare")
+    every = np.concatenate([np.asarray(e.policy_values, dtype=float) for e in evals])
+    scale = front_scale(preset, every)
     first = evals[0].result
     rows = [*first.shorts, ENV_RETURN, LENGTH]
     by_label: dict[str, list[RunEval]] = {}
@@ -187,9 +222,10 @@ def compare_data(evals: list[RunEval]) -> Comparison:
                 ],
                 mean=[c[0] for c in cells],
                 std=[c[1] for c in cells],
+                front=column_front(group, scale),
             )
         )
-    return Comparison(env=evals[0].record.env, rows=rows, columns=columns)
+    return Comparison(env=evals[0].record.env, rows=rows, columns=columns, front_scale=scale)
 
 
 def _counts(col: ComparisonColumn) -> str:
@@ -205,6 +241,24 @@ def _cell(col: ComparisonColumn, i: int, digits: int = 2) -> str:
     return f"{col.mean[i]:.{digits}f} ± {col.std[i]:.{digits}f}"
 
 
+#: The front-quality rows under the objectives: (name, cell of a column).
+FRONT_ROWS = (
+    ("hypervolume", lambda c: f"{c.front.hypervolume_mean:.4f} ± {c.front.hypervolume_std:.4f}"),
+    (
+        "expected utility",
+        lambda c: f"{c.front.expected_utility_mean:.4f} ± {c.front.expected_utility_std:.4f}",
+    ),
+    ("hypervolume, union", lambda c: f"{c.front.union.hypervolume:.4f}"),
+    ("expected utility, union", lambda c: f"{c.front.union.expected_utility:.4f}"),
+    ("policies, union", lambda c: str(c.front.union.policies)),
+)
+FRONT_CAPTION = (
+    "front quality: hypervolume and expected utility of each run's evaluated policies "
+    "(its CCS members and selected policy; a PPO run's one policy), mean ± std over the "
+    "runs of a column, and of the union of the column's policies"
+)
+
+
 # ---------------------------------------------------------------- the formats
 
 
@@ -215,9 +269,12 @@ def compare_table(data: Comparison) -> Table:
         table.add_column(escape(_header(col)), justify="right")
     for i, row in enumerate(data.rows):
         table.add_row(escape(row), *(_cell(col, i) for col in data.columns))
+    table.add_section()
+    for name, cell in FRONT_ROWS:
+        table.add_row(name, *(cell(col) for col in data.columns))
     table.caption = (
         "mean ± std (population) over evaluation episodes of undiscounted raw returns, "
-        "pooled over the runs of a column"
+        f"pooled over the runs of a column; {FRONT_CAPTION}; {scale_note(data.front_scale)}"
     )
     return table
 
@@ -232,6 +289,8 @@ def to_markdown(data: Comparison) -> str:
     ]
     for i, row in enumerate(data.rows):
         lines.append(f"| {esc(row)} | " + " | ".join(_cell(c, i) for c in data.columns) + " |")
+    for name, cell in FRONT_ROWS:
+        lines.append(f"| {name} | " + " | ".join(cell(c) for c in data.columns) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -258,11 +317,16 @@ def to_latex(data: Comparison) -> str:
     for i, row in enumerate(data.rows):
         cells = [f"${c.mean[i]:.2f} \\pm {c.std[i]:.2f}$" for c in cols]
         out.append(latex_escape(row) + " & " + " & ".join(cells) + r" \\")
+    out.append(r"\midrule")
+    for name, cell in FRONT_ROWS:
+        cells = [f"${cell(c).replace('±', chr(92) + 'pm')}$" for c in cols]
+        out.append(latex_escape(name) + " & " + " & ".join(cells) + r" \\")
     out += [
         r"\bottomrule",
         r"\end{tabular}",
         f"\\caption{{Mean $\\pm$ std of undiscounted returns on {latex_escape(data.env)}, "
-        "selected policy of each run.}",
+        "selected policy of each run; front quality (hypervolume, expected utility) of "
+        "each run's evaluated policies, mean $\\pm$ std over runs, and of their union.}",
         r"\end{table}",
     ]
     return "\n".join(out) + "\n"
@@ -272,7 +336,9 @@ CSV_FIELDS = ["objective", "label", "mean", "std", "n_runs", "n_episodes"]
 
 
 def to_csv(data: Comparison) -> str:
-    """Long format: one line per (objective, label), full precision."""
+    """Long format: one line per (objective, label), full precision; then the front
+    quality, one line per (figure, label): mean and std over runs, and the union's value
+    (its std empty)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_FIELDS)
@@ -282,4 +348,15 @@ def to_csv(data: Comparison) -> str:
                 [row, c.label, repr(c.mean[i]), repr(c.std[i]), c.n_runs,
                  c.n_episodes]
             )  # fmt: skip
+    for c in data.columns:
+        f = c.front
+        writer.writerows(
+            [
+                ["hypervolume", c.label, repr(f.hypervolume_mean), repr(f.hypervolume_std)],
+                ["expected utility", c.label, repr(f.expected_utility_mean),
+                 repr(f.expected_utility_std)],
+                ["hypervolume, union", c.label, repr(f.union.hypervolume), ""],
+                ["expected utility, union", c.label, repr(f.union.expected_utility), ""],
+            ]
+        )  # fmt: skip
     return buf.getvalue()
