@@ -1,0 +1,90 @@
+"""The learning-quality grid as figures per cell: what `v2f compare` measured, per run.
+
+    python -m bench.front_grid --runs-dir runs/grid --results bench/results/reuse_grid_*.json
+
+Run after `v2f compare LABEL ... --runs-dir DIR --format json > COMPARE.json` has
+evaluated every run (it fills each run's eval cache). For every run it reads, from
+the run folder only: the selected policy's env return (10 deterministic episodes from
+seed 0), the hypervolume and expected utility of its evaluated policies (as
+`v2f compare` computes them), the best Rfor among evaluated policies that survive
+(mean episode length >= 800), final Delta_r, and the wall time that `bench.reproduce`
+recorded. Writes ``--out`` (JSON) and prints a Markdown table per label.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from v2f_cli.envs.presets import get_preset
+from v2f_cli.registry.eval_cache import load_cached
+from v2f_cli.registry.runs import list_runs
+from v2f_cli.report.front import front_quality, front_scale
+
+SURVIVES = 800
+
+
+def run_figures(folder, record, episodes: int, seed: int) -> dict:
+    preset = get_preset(record.env)
+    names = list(dict.fromkeys([*record.summary.ccs_snapshots, str(record.summary.selected)]))
+    cached = {n: load_cached(folder, n, episodes, seed) for n in names}
+    missing = [n for n, r in cached.items() if r is None]
+    if missing:
+        raise SystemExit(f"{record.id}: no cached evaluation of {missing}; run v2f compare first")
+    results = {n: r for n, r in cached.items() if r is not None}
+    values = np.array([r.mean for r in results.values()])
+    quality = front_quality(values, front_scale(preset, values))
+    forward = preset.objective_index("forward") if record.env == "ant" else None
+    walkers = [r.mean[forward] for r in results.values() if r.length_mean >= SURVIVES]
+    selected = results[str(record.summary.selected)]
+    return {
+        "run": record.id,
+        "label": record.label,
+        "seed": record.seed,
+        "selected": record.summary.selected,
+        "selected_env_return": selected.scalar_mean,
+        "policies": quality.policies,
+        "hypervolume": quality.hypervolume,
+        "expected_utility": quality.expected_utility,
+        "best_surviving_rfor": max(walkers) if walkers and forward is not None else None,
+        "delta_r": record.summary.delta_r,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs-dir", type=Path, default=Path("runs/grid"))
+    p.add_argument("--results", type=Path, nargs="+", help="bench.reproduce results files.")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("bench/results/reuse_grid_cells.json"))
+    args = p.parse_args(argv)
+    wall = {}
+    for path in args.results or []:
+        for r in json.loads(path.read_text())["runs"]:
+            wall[r["run"]] = r["wall_seconds"]
+    cells = []
+    for folder, record in list_runs(args.runs_dir):
+        if record.status == "finished":
+            cells.append(run_figures(folder, record, args.episodes, args.seed))
+            cells[-1]["wall_seconds"] = wall.get(record.id)
+    args.out.write_text(json.dumps(cells, indent=2) + "\n")
+    print(
+        "| label | seed | selected env return | HV | EU | best surviving Rfor | Delta_r | wall s |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for c in sorted(cells, key=lambda c: (c["label"], c["seed"])):
+        rfor = "-" if c["best_surviving_rfor"] is None else f"{c['best_surviving_rfor']:.1f}"
+        dr = "inf" if c["delta_r"] is None else f"{c['delta_r']:.4f}"
+        print(
+            f"| {c['label']} | {c['seed']} | {c['selected_env_return']:.1f} | "
+            f"{c['hypervolume']:.4f} | {c['expected_utility']:.4f} | {rfor} | {dr} | "
+            f"{c['wall_seconds']} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
