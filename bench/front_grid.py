@@ -29,7 +29,7 @@ SURVIVES = 800
 
 def run_figures(folder, record, episodes: int, seed: int) -> dict:
     preset = get_preset(record.env)
-    names = list(dict.fromkeys([*record.summary.ccs_snapshots, str(record.summary.selected)]))
+    names = record.summary.offered
     cached = {n: load_cached(folder, n, episodes, seed) for n in names}
     missing = [n for n, r in cached.items() if r is None]
     if missing:

@@ -154,8 +154,9 @@ def _ccs_of_run(
     if record.status == "finished" and record.summary.ccs:
         from v2f_cli.envs.presets import get_preset
         from v2f_cli.learn.evaluate import evaluate_policies
+        from v2f_cli.registry.eval_cache import resolve_policy
 
-        offered = list(dict.fromkeys([*record.summary.ccs_snapshots, str(record.summary.selected)]))
+        offered = [resolve_policy(folder, record, p) for p in record.summary.offered]
         with episode_bar(f"evaluating {record.id}") as on_episode:
             done = evaluate_policies(folder, record, offered, episodes, seed, on_episode)
         data["front"] = ccs_report.front_data(get_preset(record.env), done, episodes, seed)

@@ -52,8 +52,8 @@ def compare(
     evals = []
     for folder, record in picked:
         policy = resolve_policy(folder, record, "selected")
-        # Every policy the run offers, for its front quality: the CCS and the selected one.
-        offered = list(dict.fromkeys([*record.summary.ccs_snapshots, policy]))
+        # every policy the run offers, for its front quality
+        offered = [resolve_policy(folder, record, p) for p in record.summary.offered]
         with episode_bar(f"evaluating {record.id}") as on_episode:
             done = evaluate_policies(folder, record, offered, episodes, seed, on_episode)
         values = [done[p].result.mean for p in offered]

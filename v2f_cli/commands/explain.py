@@ -90,8 +90,7 @@ def explain(
     mv = parse_per_objective(max_v, "--max-v", shorts)
     mc = parse_per_objective(max_count, "--max-count", shorts, integer=True)
     chosen = resolve_policy(folder, record, "selected")
-    members = [resolve_policy(folder, record, s) for s in record.summary.ccs_snapshots]
-    ids = members if chosen in members else [*members, chosen]
+    ids = [resolve_policy(folder, record, s) for s in record.summary.offered]
     with episode_bar(f"evaluating {record.id}") as on_episode:
         evaluated = evaluate_policies(folder, record, ids, episodes, seed, on_episode)
     data = explanation_data(record, preset, chosen, evaluated, episodes, seed, dv, mv, mc)

@@ -77,6 +77,13 @@ class RunSummary(BaseModel):
     def ccs_snapshots(self) -> list[str]:
         return [m.snapshot for m in self.ccs]
 
+    @property
+    def offered(self) -> list[str]:
+        """Every policy the run offers a user: its CCS members, then the selected one if
+        it is not among them (a PPO run: its one policy)."""
+        extra = [self.selected] if self.selected and self.selected not in self.ccs_snapshots else []
+        return [*self.ccs_snapshots, *extra]
+
 
 class RunRecord(BaseModel):
     """The record of one run, kept in ``runs/<id>/run.json``."""
