@@ -125,3 +125,24 @@ def test_bad_input(runs):
     assert "whole numbers" in line
     line = one_error_line(runner.invoke(app, ["explain", ccs, "--delta-v", "0"]))
     assert "delta_v must be > 0" in line
+
+
+@pytest.mark.parametrize(
+    ("selected_by", "said"),
+    [
+        ("eval", "by deterministic replays on held-out seeds"),
+        ("training", "by the returns measured during training"),
+    ],
+)
+def test_a_better_alternative_note_says_how_the_run_selected(runs, selected_by, said):
+    root, ccs, _ = runs
+    first = explain_json(ccs, "--episodes", "2")
+    means = {e["policy"]: e["mean"] for e in first["evaluations"]}
+    worst = min(means, key=lambda p: sum(means[p]))  # toy: the preference is the plain sum
+    path = root / ccs / "run.json"
+    record = json.loads(path.read_text())
+    record["summary"] |= {"selected": worst, "selected_by": selected_by}
+    path.write_text(json.dumps(record))
+    data = explain_json(ccs, "--episodes", "2")
+    (note,) = [n for n in data["notes"] if "scores higher" in n or "score higher" in n]
+    assert note.startswith(f"The run selected {worst} {said}")

@@ -25,6 +25,13 @@ from v2f_cli.learn.methods import method_of
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.run_record import RunRecord
 
+#: How run.json's ``selected_by`` chose the reported policy, as the notes say it.
+SELECTED_BY = {
+    "eval": "by deterministic replays on held-out seeds (10000 on)",
+    "training": "by the returns measured during training",
+    "final policy": "as its final policy",
+}
+
 
 def explanation_data(
     record: RunRecord,
@@ -80,9 +87,10 @@ def explanation_data(
         if i != chosen and float(np.dot(preference, v)) > explanation.chosen.utility
     ]  # fmt: skip
     if better:
+        how = SELECTED_BY.get(str(record.summary.selected_by), "by its own measurements")
         notes.append(
-            f"The run selected {chosen} by the returns measured during training; replayed "
-            f"deterministically, {', '.join(better)} "
+            f"The run selected {chosen} {how}; "
+            f"replayed on these episodes, {', '.join(better)} "
             f"{'scores' if len(better) == 1 else 'score'} higher under the same preference."
         )
     return {
