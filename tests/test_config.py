@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -105,3 +106,17 @@ def test_unknown_key_in_the_wrong_table():
 def test_unknown_key_without_a_guess_points_to_the_list():
     msg = message({"xyzzy": 1})
     assert "did you mean" not in msg and "'v2f train --print-config' lists" in msg
+
+
+def test_the_shipped_paper_config_is_one_option_away(tmp_path, monkeypatch):
+    from v2f_cli.config import load_config_file, shipped_configs
+
+    assert "paper" in shipped_configs()
+    monkeypatch.chdir(tmp_path)  # no file called "paper" here: the shipped one is read
+    cfg = build_config(load_config_file(Path("paper")) | {"env": "ant"})
+    assert cfg.reuse == "last" and cfg.reuse != TrainConfig().reuse
+    assert (cfg.num_envs, cfg.num_steps, cfg.ppo.clip, cfg.ppo.lr) == (8, 2048, 0.2, 3e-4)
+    (tmp_path / "paper").write_text('{"seed": 7}')  # a file of that name wins
+    assert load_config_file(Path("paper")) == {"seed": 7}
+    with pytest.raises(UserError, match="shipped configs: paper"):
+        load_config_file(Path("no-such-config"))

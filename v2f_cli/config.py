@@ -186,12 +186,24 @@ class TrainConfig(BaseModel):
         return max(1, -(-self.steps // self.batch_size))
 
 
+def shipped_configs() -> dict[str, Path]:
+    """The config files that come with v2f (``v2f_cli/configs/NAME.toml``), by name."""
+    folder = Path(__file__).parent / "configs"
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
 def load_config_file(path: Path) -> dict:
-    """Read a TOML or JSON config file into a dict (validated later, with the CLI options)."""
+    """Read a TOML or JSON config file into a dict (validated later, with the CLI options).
+    A name that is no file but a shipped config (``paper``) reads that one."""
+    if not path.exists() and str(path) in shipped_configs():
+        path = shipped_configs()[str(path)]
     try:
         text = path.read_text()
     except OSError as err:
-        raise UserError(f"cannot read config file {path}: {err.strerror}") from None
+        shipped = ", ".join(shipped_configs())
+        raise UserError(
+            f"cannot read config file {path}: {err.strerror} (shipped configs: {shipped})"
+        ) from None
     try:
         data = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
