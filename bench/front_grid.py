@@ -20,23 +20,26 @@ from pathlib import Path
 import numpy as np
 
 from v2f_cli.envs.presets import get_preset
-from v2f_cli.registry.eval_cache import load_cached
+from v2f_cli.registry.eval_cache import EvalResult, load_cached
 from v2f_cli.registry.runs import list_runs
-from v2f_cli.report.front import front_quality, front_scale
+from v2f_cli.report.front import FrontScale, front_quality, front_scale
 
 SURVIVES = 800
 
 
-def run_figures(folder, record, episodes: int, seed: int) -> dict:
-    preset = get_preset(record.env)
-    names = record.summary.offered
-    cached = {n: load_cached(folder, n, episodes, seed) for n in names}
+def evaluations(folder, record, episodes: int, seed: int) -> dict[str, EvalResult]:
+    """The cached evaluation of every policy the run offers."""
+    cached = {n: load_cached(folder, n, episodes, seed) for n in record.summary.offered}
     missing = [n for n, r in cached.items() if r is None]
     if missing:
         raise SystemExit(f"{record.id}: no cached evaluation of {missing}; run v2f compare first")
-    results = {n: r for n, r in cached.items() if r is not None}
+    return {n: r for n, r in cached.items() if r is not None}
+
+
+def run_figures(record, results: dict[str, EvalResult], scale: FrontScale) -> dict:
+    preset = get_preset(record.env)
     values = np.array([r.mean for r in results.values()])
-    quality = front_quality(values, front_scale(preset, values))
+    quality = front_quality(values, scale)
     forward = preset.objective_index("forward") if record.env == "ant" else None
     walkers = [r.mean[forward] for r in results.values() if r.length_mean >= SURVIVES]
     selected = results[str(record.summary.selected)]
@@ -66,11 +69,14 @@ def main(argv: list[str] | None = None) -> None:
     for path in args.results or []:
         for r in json.loads(path.read_text())["runs"]:
             wall[r["run"]] = r["wall_seconds"]
+    runs = [(f, r) for f, r in list_runs(args.runs_dir) if r.status == "finished"]
+    evaluated = [(r, evaluations(f, r, args.episodes, args.seed)) for f, r in runs]
+    # one scale for every run, as v2f compare uses one per table
+    every = np.array([e.mean for _, results in evaluated for e in results.values()])
+    scale = front_scale(get_preset(runs[0][1].env), every)
     cells = []
-    for folder, record in list_runs(args.runs_dir):
-        if record.status == "finished":
-            cells.append(run_figures(folder, record, args.episodes, args.seed))
-            cells[-1]["wall_seconds"] = wall.get(record.id)
+    for record, results in evaluated:
+        cells.append(run_figures(record, results, scale) | {"wall_seconds": wall.get(record.id)})
     args.out.write_text(json.dumps(cells, indent=2) + "\n")
     print(
         "| label | seed | selected env return | HV | EU | best surviving Rfor | Delta_r | wall s |"

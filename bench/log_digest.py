@@ -16,10 +16,10 @@ import hashlib
 import json
 from pathlib import Path
 
+from v2f_cli.learn.records import TIMING_FIELDS
 from v2f_cli.registry.mcap_log import read_log
 
 TOPICS = ("/train/update", "/train/episode", "/iorm", "/ccs")
-TIMING_FIELDS = ("steps_per_second", "wall_seconds")
 
 
 def deterministic_messages(run: Path) -> dict[str, list[dict]]:

@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--runs-dir", type=Path, default=Path("runs/repro"))
-    parser.add_argument("--methods", nargs="+", default=list(METHODS))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS)[:4])
     parser.add_argument("--config", type=Path, help="A settings file passed to every run.")
     parser.add_argument("--results", type=Path, default=RESULTS)
     args = parser.parse_args(argv)

@@ -53,7 +53,7 @@ def test_every_format_carries_the_same_numbers(runs):
     rows = [r for r in every if r["objective"] in data["rows"]]
     assert len(rows) == len(data["rows"]) * len(data["columns"])
     front_rows = [r for r in every if r["objective"] not in data["rows"]]
-    assert len(front_rows) == 4 * len(data["columns"])
+    assert len(front_rows) == 5 * len(data["columns"])
     for r in front_rows:
         front = next(c for c in data["columns"] if c["label"] == r["label"])["front"]
         expected = {
@@ -61,7 +61,9 @@ def test_every_format_carries_the_same_numbers(runs):
             "expected utility": (front["expected_utility_mean"], front["expected_utility_std"]),
             "hypervolume, union": (front["union"]["hypervolume"], None),
             "expected utility, union": (front["union"]["expected_utility"], None),
+            "policies, union": (front["union"]["policies"], None),
         }[r["objective"]]
+        assert int(r["n_runs"]) == 1 and r["n_episodes"] == ""
         assert float(r["mean"]) == expected[0]
         assert (r["std"] == "") if expected[1] is None else float(r["std"]) == expected[1]
     for r in rows:

@@ -14,7 +14,7 @@ from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 from v2f_cli.registry.checkpoints import load_checkpoint
 from v2f_cli.registry.mcap_log import read_log
 
-REUSE = TINY | {"reuse": "best"}
+REUSE = TINY | {"reuse": "best"}  # the default, stated: these tests are about it
 
 
 def schedule_with(values: list[list[float]], reuse: str) -> AolsSchedule:
@@ -62,12 +62,19 @@ def test_runs_with_reuse_are_seeded_and_resume_exactly(tmp_path):
     last, _, _ = train(TINY | {"reuse": "last"}, tmp_path / "last")
     # reuse changed what was trained (the toy run switches policy at least once)
     assert log_without_timing(last.log_path) != log_without_timing(whole.log_path)
-    for stop_after in (3, 9):
+    # TINY's segments end after iterations 4, 8 and 12: stop inside one and at the ends,
+    # where the next segment's switch happens right after the checkpoint
+    for stop_after in (3, 4, 8, 9):
         cut, _, result = train(REUSE, tmp_path / f"cut{stop_after}", stop_after=stop_after)
         assert result.status == "interrupted"
         resumed = reopen_run(cut)
         run_training(cut, resumed, None, StopFlag(), resumed=True)
         assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
+    # the paper's one actor resumes exactly too, at a segment's end and inside one
+    for stop_after in (4, 9):
+        cut, _, _ = train(TINY | {"reuse": "last"}, tmp_path / f"last{stop_after}", stop_after)
+        run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
+        assert log_without_timing(cut.log_path) == log_without_timing(last.log_path)
 
 
 def test_reuse_recovers_the_toy_front_at_least_as_well(tmp_path):

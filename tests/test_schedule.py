@@ -40,15 +40,16 @@ def play_toy(schedule: AolsSchedule, horizon: int = 8) -> list[str]:
         w = schedule.start_segment(seg, np.ones(2))
         raw = toy_value_vector(toy_optimal_action(w, 2), 2, horizon)
         result = schedule.end_segment(seg, w, raw, raw)
-        assert result is not None and result.snapshot == f"seg{seg.index:03d}"
-        if result.entered:
+        assert result is not None
+        if result.snapshot is not None:
+            assert result.snapshot == f"seg{seg.index:03d}"
             entered.append(result.snapshot)
     return entered
 
 
 def test_aols_schedule_finds_the_toy_front_and_round_trips():
     segments = plan_segments(8, [0, 1], [1.0, 1.0], 4)
-    schedule = AolsSchedule(segments, ["target1", "target2"], "marginal", 1e-3)
+    schedule = AolsSchedule(segments, ["target1", "target2"], "marginal", 1e-3, "best")
     entered = play_toy(schedule)
     front = schedule.front()
     # First e_1 and e_2, then the marginal weights between: at least 3 optimal points.
@@ -61,7 +62,7 @@ def test_aols_schedule_finds_the_toy_front_and_round_trips():
     # Row i of W stays in R_i (w_i is its largest entry).
     assert all(front.W[i, i] == front.W[i].max() for i in range(2))
     state = json.loads(json.dumps(schedule.state_dict()))
-    other = AolsSchedule(segments, ["target1", "target2"], "marginal", 1e-3)
+    other = AolsSchedule(segments, ["target1", "target2"], "marginal", 1e-3, "best")
     other.load_state_dict(state)
     again = other.front()
     assert again.members == front.members and (again.delta_max, again.delta_r) == (
@@ -77,7 +78,7 @@ def test_aols_schedule_finds_the_toy_front_and_round_trips():
 
 def test_fixed_w_mode_keeps_the_identity():
     segments = plan_segments(4, [0, 1], [1.0, 1.0], 2)
-    schedule = AolsSchedule(segments, ["a", "b"], "fixed", 1e-3)
+    schedule = AolsSchedule(segments, ["a", "b"], "fixed", 1e-3, "last")
     weights = [schedule.start_segment(s, np.ones(2)).tolist() for s in segments]
     assert weights == [[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]]
 
@@ -120,7 +121,6 @@ def test_the_trainer_drives_any_schedule(tmp_path):
     cfg = build_config(TINY)  # 16 iterations of the toy task
     folder, trainer = start_run(cfg, tmp_path)
     trainer.schedule = RecordingSchedule(cfg.iterations)
-    trainer.segments = trainer.schedule.segments
     result = run_training(folder, trainer, None, StopFlag())
     assert result.status == "finished"
     assert trainer.schedule.calls == [

@@ -73,6 +73,7 @@ class PPOConfig(BaseModel):
 
 Algo = Literal["ppo-ccs", "ppo"]
 WeightMode = Literal["marginal", "corner", "fixed"]
+Reuse = Literal["last", "best"]
 
 
 class TrainConfig(BaseModel):
@@ -128,7 +129,7 @@ class TrainConfig(BaseModel):
         gt=0,
         description="Weights each phase explores (a segment is a run of PPO iterations).",
     )
-    reuse: Literal["last", "best"] = Field(
+    reuse: Reuse = Field(
         "best",
         description=(
             "Which policy a PPO_CCS segment starts from: last (the paper's one actor carries "

@@ -265,11 +265,6 @@ class AOLS:
         return self._derived().corners.weights.copy()
 
     @property
-    def corner_values(self) -> np.ndarray:
-        """V*_S at each corner weight, shape (m,)."""
-        return self._derived().corners.values.copy()
-
-    @property
     def bounds(self) -> np.ndarray:
         """V_US at each corner weight (+inf where unbounded)."""
         return self._derived().bounds.copy()
@@ -278,13 +273,6 @@ class AOLS:
     def improvements(self) -> np.ndarray:
         """Delta = V_US - V*_S at each corner weight, clipped at 0 (+inf where unbounded)."""
         return self._derived().deltas.copy()
-
-    @property
-    def relative_improvements(self) -> np.ndarray:
-        d = self._derived()
-        return np.array(
-            [relative_improvement(x, b) for x, b in zip(d.deltas, d.bounds, strict=True)]
-        )
 
     @property
     def unexplored_extremes(self) -> np.ndarray:

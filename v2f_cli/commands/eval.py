@@ -54,13 +54,8 @@ def evaluate(
     if all_members and policy is not None:
         raise UserError("give --policy or --all, not both")
     if all_members:
-        names = record.summary.ccs_snapshots
-        selected = record.summary.selected
-        if selected and selected not in names:
-            names.append(selected)
-        if not names:
-            names = [resolve_policy(folder, record, "selected")]
-        names = [resolve_policy(folder, record, n) for n in names]
+        # a run without a summary yet has no CCS: "selected" then says what is missing
+        names = [resolve_policy(folder, record, n) for n in record.summary.offered or ["selected"]]
     else:
         names = [resolve_policy(folder, record, policy or "selected")]
     with episode_bar(f"evaluating {record.id}") as on_episode:

@@ -57,8 +57,8 @@ class PPOCCS:
 
     def label(self, cfg: TrainConfig, preset: EnvPreset) -> str:
         label = self.LABELS[cfg.weights]
-        if cfg.reuse != TrainConfig.model_fields["reuse"].default:
-            label += f" (reuse {cfg.reuse})"  # a column of its own in comparisons
+        if cfg.reuse == "last":  # the paper's one actor: a column of its own in comparisons
+            label += " (reuse last)"
         return label
 
     def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:

@@ -140,8 +140,8 @@ def ppo_update(
     adv_w = scalarize(batch.advantages, weight)
     n_mb = min(cfg.num_minibatches, b)
 
-    names = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
-    sums = torch.zeros(len(names), device=batch.obs.device, dtype=torch.float64)
+    # policy loss, value loss, entropy, approx KL, clip fraction (summed on the device)
+    sums = torch.zeros(5, device=batch.obs.device, dtype=torch.float64)
     vloss_sum = torch.zeros(n_obj, device=batch.obs.device, dtype=torch.float64)
     grad_norm_sum = 0.0
     applied = 0
@@ -210,9 +210,13 @@ def ppo_update(
     _check_finite_params(model)
 
     denom = max(applied, 1)
-    means = dict(zip(names, (sums / denom).tolist(), strict=True))
+    policy_loss, value_loss, entropy, approx_kl, clip_fraction = (sums / denom).tolist()
     stats = PPOStats(
-        **means,
+        policy_loss=policy_loss,
+        value_loss=value_loss,
+        entropy=entropy,
+        approx_kl=approx_kl,
+        clip_fraction=clip_fraction,
         value_loss_per_objective=(vloss_sum / denom).tolist(),
         grad_norm=grad_norm_sum / denom,
         explained_variance=explained_variance(batch.values, batch.returns),

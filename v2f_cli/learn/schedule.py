@@ -25,6 +25,7 @@ import numpy as np
 
 from v2f_cli.ccs.aols import AOLS, AolsSummary
 from v2f_cli.ccs.region import dominance_region
+from v2f_cli.config import Reuse, WeightMode
 from v2f_cli.registry.run_record import CcsPolicy
 
 #: The optimistic bound caps each objective at the best value seen plus this share
@@ -44,8 +45,7 @@ class Segment:
 class SegmentResult:
     """What a schedule made of a segment's measured value."""
 
-    entered: bool  # the value entered S: its policy is saved as ``snapshot``
-    snapshot: str
+    snapshot: str | None  # the value entered S: its policy is to be saved under this name
     summary: AolsSummary  # AOLS's state after the value was added
 
 
@@ -190,9 +190,9 @@ class AolsSchedule:
         self,
         segments: list[Segment],
         objective_names: list[str],
-        mode: str,
+        mode: WeightMode,
         epsilon: float,
-        reuse: str = "last",
+        reuse: Reuse,
     ):
         self.segments = segments
         self.names = objective_names
@@ -234,7 +234,7 @@ class AolsSchedule:
         # AOLS keeps labels as plain JSON data (its state is serialised as such).
         entered = self.aols.add_solution(weight, value, label=policy.model_dump())
         self.aols.set_v_max(optimistic_caps(np.array([e.value for e in self.aols.explored])))
-        return SegmentResult(entered, snapshot, self.aols.summary())
+        return SegmentResult(snapshot if entered else None, self.aols.summary())
 
     def iorm(self) -> np.ndarray:
         return self.W

@@ -118,8 +118,9 @@ def reopen_run(folder: RunFolder) -> Trainer:
     if not folder.last_checkpoint.is_file():
         raise UserError(f"run {record.id} has no checkpoint to resume from")
     # Records from before the engine setting existed were stepped by the sync engine,
-    # and the subproc engine (removed) was bit-identical to sync and read its checkpoints.
-    config = {"engine": "sync"} | record.config
+    # and the subproc engine (removed) was bit-identical to sync and read its checkpoints;
+    # records from before policy reuse carried the one actor over (reuse = last).
+    config = {"engine": "sync", "reuse": "last"} | record.config
     if config["engine"] == "subproc":
         config["engine"] = "sync"
     try:

@@ -92,7 +92,6 @@ class Trainer:
         self.collector = RolloutCollector(self.env, self.obs_norm, cfg.num_steps)
         self.scales = None if cfg.objective_scales is None else np.asarray(cfg.objective_scales)
         self.schedule = method_of(cfg.algo).schedule(cfg, preset)
-        self.segments = self.schedule.segments
         self.preference = preference_weights(preset, cfg.prefer)
         # counters (all restored on resume)
         self.iteration = 0  # iterations completed
@@ -179,6 +178,10 @@ class Trainer:
             self.obs_norm.load_state_dict(meta["obs_norm"])
         self.optimizer = make_optimizer(self.model, self.cfg.ppo)
         self.policy_source = snapshot
+
+    @property
+    def segments(self) -> list[Segment]:
+        return self.schedule.segments
 
     @property
     def fixed_scales(self) -> np.ndarray:
@@ -283,7 +286,7 @@ class Trainer:
         result = self.schedule.end_segment(seg, self.weight, raw, value)
         if result is None:  # the schedule keeps no CCS
             return
-        if result.entered:
+        if result.snapshot is not None:  # the value entered S
             self.save_policy(result.snapshot, raw, value)
             self.policy_source = result.snapshot
         log.write(
@@ -297,8 +300,8 @@ class Trainer:
                 weight=self.weight.tolist(),
                 measured=value.tolist(),
                 measured_raw=raw.tolist(),
-                entered=result.entered,
-                snapshot=result.snapshot if result.entered else None,
+                entered=result.snapshot is not None,
+                snapshot=result.snapshot,
             ),
         )
 

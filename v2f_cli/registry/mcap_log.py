@@ -238,10 +238,6 @@ def _raw_records(path: Path) -> Iterator[object]:
             raise UserError(f"run log {path} is corrupt: {err}") from None
 
 
-def read_topic(path: str | Path, topic: str) -> list[LogMessage]:
-    return list(read_log(path, [topic]))
-
-
 def append_to_log(path: str | Path, records: Iterable[tuple[str, Record]]) -> None:
     """Add ``(topic, record)`` pairs to a finished log.
 

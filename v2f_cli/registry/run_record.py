@@ -64,7 +64,7 @@ class RunSummary(BaseModel):
 
     selected: str | None = Field(None, description="The reported policy's snapshot id.")
     preference: list[float] | None = Field(None, description="Weights on raw values (--prefer).")
-    selected_by: str | None = Field(
+    selected_by: Literal["eval", "training", "final policy"] | None = Field(
         None, description="eval (held-out replays), training, or 'final policy'."
     )
     ccs: list[CcsMember] = Field(default_factory=list, description="S, ranked; in AOLS order.")

@@ -210,7 +210,11 @@ def summary_lines(data: dict) -> list[str]:
     mw = data["marginal_weight"]
     front = data.get("front")
     if front is None:
-        quality = "front quality: once the run has finished (it evaluates the final CCS)"
+        quality = (
+            "front quality: none (the run has no finished CCS to evaluate)"
+            if data["status"] == "finished"
+            else "front quality: once the run has finished (it evaluates the final CCS)"
+        )
     else:
         quality = (
             f"front quality of {front['policies']} "

@@ -338,7 +338,7 @@ CSV_FIELDS = ["objective", "label", "mean", "std", "n_runs", "n_episodes"]
 def to_csv(data: Comparison) -> str:
     """Long format: one line per (objective, label), full precision; then the front
     quality, one line per (figure, label): mean and std over runs, and the union's value
-    (its std empty)."""
+    (its std empty); n_episodes is empty on those lines."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_FIELDS)
@@ -350,13 +350,12 @@ def to_csv(data: Comparison) -> str:
             )  # fmt: skip
     for c in data.columns:
         f = c.front
-        writer.writerows(
-            [
-                ["hypervolume", c.label, repr(f.hypervolume_mean), repr(f.hypervolume_std)],
-                ["expected utility", c.label, repr(f.expected_utility_mean),
-                 repr(f.expected_utility_std)],
-                ["hypervolume, union", c.label, repr(f.union.hypervolume), ""],
-                ["expected utility, union", c.label, repr(f.union.expected_utility), ""],
-            ]
-        )  # fmt: skip
+        rows = [
+            ("hypervolume", repr(f.hypervolume_mean), repr(f.hypervolume_std)),
+            ("expected utility", repr(f.expected_utility_mean), repr(f.expected_utility_std)),
+            ("hypervolume, union", repr(f.union.hypervolume), ""),
+            ("expected utility, union", repr(f.union.expected_utility), ""),
+            ("policies, union", str(f.union.policies), ""),
+        ]
+        writer.writerows([name, c.label, mean, std, c.n_runs, ""] for name, mean, std in rows)
     return buf.getvalue()

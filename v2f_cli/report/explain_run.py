@@ -27,7 +27,7 @@ from v2f_cli.registry.run_record import RunRecord
 
 #: How run.json's ``selected_by`` chose the reported policy, as the notes say it.
 SELECTED_BY = {
-    "eval": "by deterministic replays on held-out seeds (10000 on)",
+    "eval": "by deterministic replays on held-out seeds",
     "training": "by the returns measured during training",
     "final policy": "as its final policy",
 }

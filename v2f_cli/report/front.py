@@ -9,7 +9,8 @@ units, the same for every method), so the figures of two runs of one env compare
 * the expected utility, the mean over :data:`EU_WEIGHTS` fixed Dirichlet(1) weights of
   the best w.z among the points (:func:`v2f_cli.ccs.metrics.expected_utility`).
 
-A preset without a ``front`` block (the toy task, ``mo:`` envs) takes the reference and
+A preset without a ``front`` block (the toy tasks, ``mo:`` envs, and the MuJoCo presets
+other than ant and halfcheetah so far) takes the reference and
 spans from the values compared: the component-wise minimum less 1% of the range (1
 where the range is 0), and the span up to the maximum. Such figures compare only within
 one table, and the output says which was used.
