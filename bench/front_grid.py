@@ -8,18 +8,21 @@ the run folder only: the selected policy's env return (10 deterministic episodes
 seed 0), the hypervolume and expected utility of its evaluated policies (as
 `v2f compare` computes them), the best Rfor among evaluated policies that survive
 (mean episode length >= 800), final Delta_r, and the wall time that `bench.reproduce`
-recorded. Writes ``--out`` (JSON) and prints a Markdown table per label.
+recorded (else run.json's created-to-updated time). Writes ``--out`` (JSON) and prints
+a Markdown table.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
 
 from v2f_cli.envs.presets import get_preset
+from v2f_cli.learn.methods import method_of
 from v2f_cli.registry.eval_cache import EvalResult, load_cached
 from v2f_cli.registry.runs import list_runs
 from v2f_cli.report.front import FrontScale, front_quality, front_scale
@@ -53,8 +56,15 @@ def run_figures(record, results: dict[str, EvalResult], scale: FrontScale) -> di
         "hypervolume": quality.hypervolume,
         "expected_utility": quality.expected_utility,
         "best_surviving_rfor": max(walkers) if walkers and forward is not None else None,
+        "has_ccs": method_of(record.algo).has_ccs,
         "delta_r": record.summary.delta_r,
     }
+
+
+def record_seconds(record) -> float:
+    """created to the last update of run.json: training plus the selection replays."""
+    start, end = (datetime.fromisoformat(t) for t in (record.created, record.updated))
+    return (end - start).total_seconds()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -76,7 +86,8 @@ def main(argv: list[str] | None = None) -> None:
     scale = front_scale(get_preset(runs[0][1].env), every)
     cells = []
     for record, results in evaluated:
-        cells.append(run_figures(record, results, scale) | {"wall_seconds": wall.get(record.id)})
+        seconds = wall.get(record.id, record_seconds(record))
+        cells.append(run_figures(record, results, scale) | {"wall_seconds": seconds})
     args.out.write_text(json.dumps(cells, indent=2) + "\n")
     print(
         "| label | seed | selected env return | HV | EU | best surviving Rfor | Delta_r | wall s |"
@@ -84,7 +95,7 @@ def main(argv: list[str] | None = None) -> None:
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for c in sorted(cells, key=lambda c: (c["label"], c["seed"])):
         rfor = "-" if c["best_surviving_rfor"] is None else f"{c['best_surviving_rfor']:.1f}"
-        dr = "inf" if c["delta_r"] is None else f"{c['delta_r']:.4f}"
+        dr = "-" if not c["has_ccs"] else "inf" if c["delta_r"] is None else f"{c['delta_r']:.4f}"
         print(
             f"| {c['label']} | {c['seed']} | {c['selected_env_return']:.1f} | "
             f"{c['hypervolume']:.4f} | {c['expected_utility']:.4f} | {rfor} | {dr} | "
