@@ -32,7 +32,7 @@ bench: install
 	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast,bench]"
 	$(BIN)/python -m bench.run_all
 
-# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 15 min on
+# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 9 min on
 # 2 cores), then the paper's Table I and the explanation of the PPO_CCS run, in ./runs.
 # A tiny version: make run RUN_ENV=toy RUN_BASELINES="target1 target2" RUN_STEPS=2048 \
 #   RUN_NUM_STEPS=64 RUN_ENVS=4
