@@ -68,10 +68,10 @@ def ccs_table(result: dict, points: np.ndarray) -> Table:
 
 def corners_table(result: dict) -> Table:
     """The corner weights of V*_CCS with the value reached at each."""
-    from v2f_cli.report import ccs_report
+    from v2f_cli.report.corner_table import corner_weights_table
 
     values = [f"{c:.6g}" for c in result["values_at_corners"]]
-    return ccs_report.corner_weights_table(
+    return corner_weights_table(
         "Corner weights", result["objectives"], result["corner_weights"], {"V*(w)": values}
     )
 

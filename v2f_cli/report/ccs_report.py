@@ -23,6 +23,7 @@ from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
+from v2f_cli.report.corner_table import corner_weights_table
 from v2f_cli.report.front import FrontScale, front_quality, front_scale, scale_note
 
 
@@ -154,22 +155,6 @@ def members_table(data: dict) -> Table:
         "what the run ranked by (held-out deterministic replays, or these values) under "
         f"the preference {_vec(data['preference'] or [], 2)}"
     )
-    return table
-
-
-def corner_weights_table(
-    title: str, names: list[str], weights: list, extra: dict[str, list[str]]
-) -> Table:
-    """One row per corner weight: its components, then the ``extra`` columns (cells)."""
-    if any(len(cells) != len(weights) for cells in extra.values()):
-        raise ValueError("every extra column needs one cell per corner weight")
-    table = Table(title=title)
-    for name in names:
-        table.add_column(escape(f"w({name})"), justify="right")
-    for header in extra:
-        table.add_column(header, justify="right")
-    for k, w in enumerate(weights):
-        table.add_row(*(f"{x:.4f}" for x in w), *(cells[k] for cells in extra.values()))
     return table
 
 
