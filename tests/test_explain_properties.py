@@ -45,7 +45,6 @@ def problems(draw):
     decimals = draw(st.integers(0, 4))
     dirs = draw(st.lists(st.sampled_from(["maximize", "minimize"]), min_size=n, max_size=n))
     vocab = Vocabulary(
-        activity="act",
         objectives=[
             Objective(name=f"o{j}", short=f"R{j}", phrase=f"thing {j}", direction=d)
             for j, d in enumerate(dirs)

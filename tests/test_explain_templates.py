@@ -20,7 +20,6 @@ from v2f_cli.explain.templates import (
 )
 
 ANT = Vocabulary(
-    activity="move forward",
     objectives=[
         Objective(name="ctrl", short="Rctrl", phrase="control cost", direction="minimize"),
         Objective(name="contact", short="Rcont", phrase="contact cost", direction="minimize"),
@@ -36,7 +35,6 @@ OTHER = [-5.056, -2.047, 84.664, 0.644]  # better contact cost
 def vocab(*dirs: str, units: list[str] | None = None) -> Vocabulary:
     units = units or [""] * len(dirs)
     return Vocabulary(
-        activity="act",
         objectives=[
             Objective(name=f"o{j}", short=f"R{j}", phrase=f"thing {j}", direction=d, unit=u)
             for j, (d, u) in enumerate(zip(dirs, units, strict=True))
@@ -62,7 +60,7 @@ def test_paper_style_ant_example():
     ex = explain(ANT, "sel", CHOSEN, [CHOSEN, ALT, OTHER], ["sel", "p7", "p3"], np.ones(4))
     assert ex.sentences == [
         "I aim to maximize the survival reward and the forward reward while minimizing the "
-        "control cost and the contact cost. I plan to move forward by carrying out policy sel. "
+        "control cost and the contact cost. I plan to carry out policy sel. "
         "The Rctrl is -5.03, Rcont is -4.00, Rsurv is 92.55, and Rfor is 0.82.",
         "I could improve Rctrl to -3.10 (+1.93) by carrying out policy p7 instead. However, this "
         "would worsen Rsurv to 45.05 (-47.50) and Rfor to 0.40 (-0.42). It would leave Rcont at "
@@ -114,7 +112,7 @@ def test_number_formatting():
 )
 def test_describe_chosen_aims(dirs, aim):
     text = describe_chosen(vocab(*dirs), np.arange(len(dirs)) + 0.5, "pid")
-    assert text.startswith(aim + " I plan to act by carrying out policy pid. The R0 is 0.50")
+    assert text.startswith(aim + " I plan to carry out policy pid. The R0 is 0.50")
 
 
 def test_describe_chosen_value_lists():
@@ -195,7 +193,8 @@ def test_explain_chosen_is_the_only_best():
     ex = explain(ANT, "sel", CHOSEN, [CHOSEN, *worse], ["sel", "a", "b"], np.ones(4))
     assert ex.alternatives == []
     assert ex.sentences[1] == (
-        "None of the 2 other evaluated policies improves an objective by at least its step, so "
+        "None of the 2 other evaluated policies improves an objective by at least its step "
+        "(--delta-v), so "
         "there is no alternative to weigh against this one."
     )
 

@@ -163,3 +163,35 @@ def test_bad_input(runs, tmp_path):
     empty = tmp_path / "empty"
     line = one_error_line(runner.invoke(app, ["compare", "--runs-dir", str(empty)]))
     assert "no finished runs" in line
+
+
+def test_single_objective_vs_ppo_ccs_gives_every_single_objective_label(runs):
+    """The design card's usage: one column per single-objective label, then PPO_CCS."""
+    root, ccs, ppo = runs
+    record = json.loads((root / ppo / "run.json").read_text())
+    config = record["config"] | {"objective": "target2"}
+    clone(root, ppo, "20990101-000000-toy-ppo-r2", label="PPO (R2)", config=config)
+    data = json.loads(compare("single-objective", "vs", "PPO_CCS"))
+    labels = [c["label"] for c in data["columns"]]
+    assert sorted(labels[:2]) == ["PPO (R1)", "PPO (R2)"] and labels[2] == "PPO_CCS"
+    assert data == json.loads(compare("single-objective", "VS", "ppo_ccs"))
+    md = compare("single-objective", "vs", "PPO_CCS", fmt="markdown")
+    header = md.splitlines()[0]
+    assert all(label in header for label in labels)
+    rows = list(
+        csv.DictReader(io.StringIO(compare("single-objective", "vs", "PPO_CCS", fmt="csv")))
+    )
+    assert {r["label"] for r in rows} == set(labels)
+    tex = compare("single-objective", "vs", "PPO_CCS", fmt="latex")
+    assert all(label.replace("_", r"\_") in tex for label in labels)
+    table = compare("single-objective", "vs", "PPO_CCS", fmt="table")
+    assert "PPO (R2)" in table and "PPO_CCS" in table
+
+
+def test_single_objective_with_no_such_runs_is_one_line(runs):
+    root, ccs, ppo = runs
+    shutil.rmtree(root / ppo)
+    line = one_error_line(runner.invoke(app, ["compare", "single-objective", "vs", "PPO_CCS"]))
+    assert "no finished single-objective runs" in line and "--algo ppo" in line
+    line = one_error_line(runner.invoke(app, ["compare", "vs"]))
+    assert "nothing to compare" in line

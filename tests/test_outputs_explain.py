@@ -130,8 +130,8 @@ def test_bad_input(runs):
 @pytest.mark.parametrize(
     ("selected_by", "said"),
     [
-        ("eval", "by deterministic replays on held-out seeds"),
-        ("training", "by the returns measured during training"),
+        ("eval", "by deterministic replays of 5 other episodes (from seed 10000)"),
+        ("training", "by the returns its stochastic policy measured during training"),
     ],
 )
 def test_a_better_alternative_note_says_how_the_run_selected(runs, selected_by, said):
@@ -146,3 +146,7 @@ def test_a_better_alternative_note_says_how_the_run_selected(runs, selected_by, 
     data = explain_json(ccs, "--episodes", "2")
     (note,) = [n for n in data["notes"] if "scores higher" in n or "score higher" in n]
     assert note.startswith(f"The run selected {worst} {said}")
+    reason = "rank them differently" if selected_by == "eval" else "with deterministic actions"
+    assert reason in note
+    other = "training" if selected_by == "eval" else "held-out"
+    assert other not in note

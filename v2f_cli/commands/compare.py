@@ -28,8 +28,10 @@ def compare(
     runs: Annotated[
         list[str] | None,
         typer.Argument(
-            help="Run ids/paths or method labels (e.g. 'PPO_CCS'). Default: the latest "
-            "finished run of each label, on the env of the latest finished run.",
+            help="Run ids/paths, method labels (e.g. 'PPO_CCS') or 'single-objective' (every "
+            "single-objective PPO label); 'vs' between them reads as a separator, e.g. "
+            "'v2f compare single-objective vs PPO_CCS'. Default: the latest finished run of "
+            "each label, on the env of the latest finished run.",
             show_default=False,
         ),
     ] = None,

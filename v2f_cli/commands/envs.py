@@ -38,7 +38,7 @@ def envs(output_format: TableOrJsonFormat = TableOrJson.table) -> None:
                     "source": p.source,
                     "gym_id": p.gym_id,
                     "envpool": p.envpool is not None,
-                    "activity": p.vocabulary.activity,
+                    "behaviour": p.behaviour.model_dump() if p.behaviour else None,
                     "objectives": [o.model_dump() for o in p.objectives],
                 }
                 for p in presets

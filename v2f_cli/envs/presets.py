@@ -25,6 +25,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from v2f_cli.envs.behaviour import BehaviourSpec
 from v2f_cli.envs.vocab import Objective, Vocabulary
 from v2f_cli.errors import UserError
 
@@ -85,6 +86,11 @@ class EnvPreset(BaseModel):
         default=None, description="The same task in EnvPool, for the envpool engine."
     )
     vocabulary: Vocabulary
+    behaviour: BehaviourSpec | None = Field(
+        default=None,
+        description="How evaluation measures forward motion, and its phrases; None: only "
+        "episode length and termination are measured and phrased neutrally.",
+    )
     front: FrontSpec | None = Field(
         default=None,
         description="Reference point and spans of front-quality figures; None: taken from "
@@ -137,7 +143,7 @@ def _toy_preset(name: str, n_objectives: int) -> EnvPreset:
         description=f"Closed-form test task: {n_objectives} conflicting targets, known CCS.",
         source="toy",
         kwargs={"n_objectives": n_objectives, "horizon": 8},
-        vocabulary=Vocabulary(objectives=objectives, activity="steer between the targets"),
+        vocabulary=Vocabulary(objectives=objectives),
     )
 
 

@@ -31,14 +31,15 @@ class Objective(BaseModel):
 
 
 class Vocabulary(BaseModel):
-    """The objectives of one environment, in reward-vector order, plus what it does."""
+    """The objectives of one environment, in reward-vector order.
+
+    What the agent *does* is not a fixed phrase here: explanations describe the
+    behaviour evaluation measured (:mod:`v2f_cli.envs.behaviour`).
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     objectives: list[Objective]
-    activity: str = Field(
-        default="act", description="What the agent does, for 'I plan to ...', e.g. 'move forward'."
-    )
 
     @property
     def names(self) -> list[str]:

@@ -138,7 +138,7 @@ def default_parameters(chosen, candidates) -> tuple[np.ndarray, np.ndarray, np.n
     return delta_v, hi.copy(), max_count
 
 
-def _meets(value: np.ndarray | float, target: float) -> np.ndarray | bool:
+def meets_target(value: np.ndarray | float, target: float) -> np.ndarray | bool:
     return value >= target - tolerance(target)
 
 
@@ -208,7 +208,7 @@ def find_alternatives(
             target = chosen[i] + k * step[i]
             if target > cap[i] + tolerance(cap[i]):
                 break
-            feasible = np.asarray(_meets(pool[:, i], target))
+            feasible = np.asarray(meets_target(pool[:, i], target))
             if not np.any(feasible):
                 break  # the feasible set only shrinks as the target rises
             best = next(r for r in ranked if feasible[r])
@@ -229,13 +229,13 @@ def find_alternatives(
                     )
                 )
                 for j in rest:
-                    if j in to_explore and _meets(values[j], chosen[j] + step[j]):
+                    if j in to_explore and meets_target(values[j], chosen[j] + step[j]):
                         to_explore.remove(j)
             # Until the target passes the lowest feasible value the feasible set,
             # and so the answer, stays the same: jump to the first step past it.
             lowest = pool[feasible, i].min()
             nxt = max(k + 1, int(np.floor((lowest - chosen[i]) / step[i])))
-            while _meets(lowest, chosen[i] + nxt * step[i]):
+            while meets_target(lowest, chosen[i] + nxt * step[i]):
                 nxt += 1
             k = nxt - 1
     return found

@@ -29,14 +29,23 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from v2f_cli.envs.behaviour import BehaviourSpec
 from v2f_cli.envs.vocab import Vocabulary
 from v2f_cli.explain.alternatives import (
     Alternative,
     ExplainInputError,
     default_parameters,
     find_alternatives,
+    meets_target,
     tolerance,
 )
+from v2f_cli.explain.behaviour import (
+    BehaviourSummary,
+    behaviour_phrase,
+    measured_numbers,
+    same_behaviour,
+)
+from v2f_cli.explain.noise import NOISE_Z, difference_noise
 
 #: Most decimals a number is given to make a nonzero change or a utility gap visible.
 MAX_DECIMALS = 12
@@ -114,8 +123,28 @@ def _check_decimals(decimals: int) -> None:
 # ---------------------------------------------------------------- sentences
 
 
-def describe_chosen(vocab: Vocabulary, chosen_values, chosen_id: str, decimals: int = 2) -> str:
-    """What the agent aims for, what it does, and the chosen policy's values."""
+def plan_sentence(
+    chosen_id: str, spec: BehaviourSpec | None, behaviour: BehaviourSummary | None
+) -> str:
+    """ "I plan to <what it was measured doing> (<the numbers>) by carrying out policy X."."""
+    if behaviour is None:
+        return f"I plan to carry out policy {chosen_id}."
+    phrase = behaviour_phrase(spec, behaviour)
+    numbers = measured_numbers(spec, behaviour)
+    if phrase is None:
+        return f"I plan to carry out policy {chosen_id} ({numbers})."
+    return f"I plan to {phrase} ({numbers}) by carrying out policy {chosen_id}."
+
+
+def describe_chosen(
+    vocab: Vocabulary,
+    chosen_values,
+    chosen_id: str,
+    decimals: int = 2,
+    spec: BehaviourSpec | None = None,
+    behaviour: BehaviourSummary | None = None,
+) -> str:
+    """What the agent aims for, what it was measured doing, and the chosen policy's values."""
     _check_decimals(decimals)
     objs = vocab.objectives
     values = np.asarray(chosen_values, dtype=float)
@@ -129,7 +158,7 @@ def describe_chosen(vocab: Vocabulary, chosen_values, chosen_id: str, decimals: 
         aim = f"I aim to maximize {join_words(maxi)}."
     else:
         aim = f"I aim to minimize {join_words(mini)}."
-    plan = f"I plan to {vocab.activity} by carrying out policy {chosen_id}."
+    plan = plan_sentence(chosen_id, spec, behaviour)
     parts = [
         f"{o.short} is {_with_unit(format_value(v, decimals), o.unit)}"
         for o, v in zip(objs, values, strict=True)
@@ -137,10 +166,36 @@ def describe_chosen(vocab: Vocabulary, chosen_values, chosen_id: str, decimals: 
     return f"{aim} {plan} The {join_words(parts)}."
 
 
+class Noise(BaseModel):
+    """How far apart two evaluations must be to tell them apart (see :mod:`.noise`)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    deltas: list[float] = Field(description="NOISE_Z standard errors of each objective's delta.")
+    utility: float = Field(description="The same for the utility difference.")
+
+    def delta_within(self, j: int, delta: float) -> bool:
+        return abs(delta) < self.deltas[j]
+
+    def utility_within(self, gap: float) -> bool:
+        return abs(gap) < self.utility
+
+
 def describe_alternative(
-    vocab: Vocabulary, alt: Alternative, chosen_values, chosen_utility: float, decimals: int = 2
+    vocab: Vocabulary,
+    alt: Alternative,
+    chosen_values,
+    chosen_utility: float,
+    decimals: int = 2,
+    noise: Noise | None = None,
+    what_it_does: str | None = None,
 ) -> str:
-    """Why the chosen policy and not ``alt``: gains, losses, and the utility comparison."""
+    """Why the chosen policy and not ``alt``: gains, losses, and the utility comparison.
+
+    ``noise`` marks the changes and the utility gap that the evaluations cannot tell
+    apart, and keeps them out of any claimed trade-off; ``what_it_does`` is the
+    sentence on the alternative's measured behaviour.
+    """
     _check_decimals(decimals)
     objs = vocab.objectives
     chosen = np.asarray(chosen_values, dtype=float)
@@ -153,10 +208,16 @@ def describe_alternative(
     worsened = [j for j, c in enumerate(changes) if c == "worsen"]
     unchanged = [j for j, c in enumerate(changes) if c == "unchanged"]
 
+    def noisy(j: int) -> bool:
+        return noise is not None and noise.delta_within(j, alt.deltas[j])
+
     def moved(j: int) -> str:
         d = _shown_decimals(alt.deltas[j], decimals)
         value = _with_unit(format_value(alt.values[j], d), objs[j].unit)
-        return f"{objs[j].short} to {value} ({format_signed(alt.deltas[j], d)})"
+        change = format_signed(alt.deltas[j], d)
+        if noise is not None and noisy(j):
+            change += f", within the noise of ±{format_value(noise.deltas[j], decimals)}"
+        return f"{objs[j].short} to {value} ({change})"
 
     def shorts(js: list[int]) -> str:
         return join_words([objs[j].short for j in js])
@@ -167,10 +228,16 @@ def describe_alternative(
         out.append(f"I could improve {items} by carrying out policy {alt.id} instead.")
     else:
         out.append(f"I could carry out policy {alt.id} instead.")
+    if what_it_does:
+        out.append(what_it_does)
+    real_gains = [j for j in improved if not noisy(j)]
+    real_losses = [j for j in worsened if not noisy(j)]
     if worsened:
         out.append(f"However, this would worsen {join_words([moved(j) for j in worsened])}.")
-    elif improved:
+    elif real_gains:
         out.append("It would worsen no objective, so it dominates my policy.")
+    elif improved:
+        out.append("It would worsen no objective, but its gains are within the evaluation noise.")
     if unchanged and (improved or worsened):
         kept = [
             f"{objs[j].short} at {_with_unit(format_value(alt.values[j], decimals), objs[j].unit)}"
@@ -184,20 +251,29 @@ def describe_alternative(
     d = _pair_decimals(u_alt, u_mine, decimals)
     scores = f"the alternative scores {format_value(u_alt, d)} against my {format_value(u_mine, d)}"
     tol = tolerance(max(abs(u_alt), abs(u_mine)))
-    trade = improved and worsened
-    if u_alt < u_mine - tol:
+    # only changes the evaluations can tell apart make a trade-off worth naming
+    trade = real_gains and real_losses
+    if noise is not None and noise.utility_within(u_alt - u_mine):
+        out.append(
+            f"Under my preference {scores}, a gap within the evaluation noise "
+            f"(±{format_value(noise.utility, decimals)}), so these episodes cannot tell "
+            "which is better."
+        )
+    elif u_alt < u_mine - tol:
         if trade:
             out.append(
-                f"I decided not to do that because the improvement in {shorts(improved)} is not "
-                f"worth the deterioration in {shorts(worsened)}: under my preference {scores}."
+                f"I decided not to do that because the improvement in {shorts(real_gains)} is "
+                f"not worth the deterioration in {shorts(real_losses)}: under my preference "
+                f"{scores}."
             )
         else:
             out.append(f"I decided not to do that because under my preference {scores}.")
     elif u_alt > u_mine + tol:
         if trade:
             out.append(
-                f"Under my preference {scores}: the improvement in {shorts(improved)} outweighs "
-                f"the deterioration in {shorts(worsened)}, so it would be the better choice."
+                f"Under my preference {scores}: the improvement in {shorts(real_gains)} "
+                f"outweighs the deterioration in {shorts(real_losses)}, so it would be the "
+                "better choice."
             )
         else:
             out.append(f"Under my preference {scores}, so it would be the better choice.")
@@ -229,6 +305,8 @@ class ChosenInfo(BaseModel):
     id: str
     values: list[float]
     utility: float
+    behaviour: BehaviourSummary | None = None
+    does: str | None = Field(None, description="Its measured behaviour as a base-form phrase.")
 
 
 class Parameters(BaseModel):
@@ -248,6 +326,26 @@ class ExplainedAlternative(Alternative):
     """An alternative with the sentence that explains it."""
 
     sentence: str
+    behaviour: BehaviourSummary | None = None
+    does: str | None = Field(None, description="Its measured behaviour as a base-form phrase.")
+    noise: Noise | None = Field(None, description="None: a policy had a single episode.")
+    within_noise: list[bool] | None = Field(None, description="Per objective: |delta| < noise.")
+    utility_within_noise: bool | None = None
+
+
+NoAlternativeCause = Literal["step", "max_count", "max_v"]
+
+
+class NoAlternative(BaseModel):
+    """Why AV2f found no alternative at all."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    improving: int = Field(description="Other policies improving some objective by its step.")
+    causes: dict[str, NoAlternativeCause] = Field(
+        description="Per objective: 'step' (no policy improves it by its step), 'max_count' "
+        "(--max-count is 0) or 'max_v' (the first target lies above --max-v)."
+    )
 
 
 class Explanation(BaseModel):
@@ -261,7 +359,90 @@ class Explanation(BaseModel):
     candidates: int = Field(description="How many evaluated policies were searched.")
     parameters: Parameters
     alternatives: list[ExplainedAlternative]
+    no_alternative: NoAlternative | None = Field(
+        None, description="Set when other policies were evaluated and none is an alternative."
+    )
+    noise_rule: str = Field(description="When a difference counts as within the noise.")
     sentences: list[str] = Field(description="The chosen policy's description first.")
+
+
+NOISE_RULE = (
+    f"a difference is within the noise when it is smaller than {NOISE_Z:g} standard errors of "
+    "the difference of two means (sample standard deviation over episodes / sqrt(episodes))"
+)
+
+
+def no_alternative_reason(
+    vocab: Vocabulary, chosen: np.ndarray, others: np.ndarray, step, cap, count
+) -> tuple[NoAlternative, str]:
+    """Which of the three causes kept every objective without an alternative, and the sentence.
+
+    With no alternative found, the drop rule never ran, so for each objective either
+    no other policy improves it by its step, or one does and the count cap (0) or the
+    value cap (its first target above ``max_v``) stopped the search.
+    """
+    objs = vocab.objectives
+    first = chosen + np.asarray(step, dtype=float)
+    improves = np.array(
+        [[bool(meets_target(v[i], first[i])) for i in range(len(objs))] for v in others]
+    ).reshape(len(others), len(objs))
+    causes: dict[str, NoAlternativeCause] = {}
+    for i, o in enumerate(objs):
+        if not improves[:, i].any():
+            causes[o.name] = "step"
+        elif int(count[i]) == 0:
+            causes[o.name] = "max_count"
+        else:
+            causes[o.name] = "max_v"
+    improving = int(improves.any(axis=1).sum())
+    n = len(others)
+    policies = "policy" if n == 1 else "policies"
+    if improving == 0:
+        text = (
+            f"None of the {n} other evaluated {policies} improves an objective by at least its "
+            "step (--delta-v), so there is no alternative to weigh against this one."
+        )
+        return NoAlternative(improving=0, causes=causes), text
+    by_count = [objs[i].short for i, o in enumerate(objs) if causes[o.name] == "max_count"]
+    by_value = [i for i, o in enumerate(objs) if causes[o.name] == "max_v"]
+    parts = []
+    if by_count:
+        parts.append(f"--max-count is 0 for {join_words(by_count)}")
+    if by_value:
+        targets = join_words(
+            [
+                f"{objs[i].short} ({format_value(first[i])} > {format_value(cap[i])})"
+                for i in by_value
+            ]
+        )
+        parts.append(f"the first target lies above --max-v on {targets}")
+    verb = "improves" if improving == 1 else "improve"
+    text = (
+        f"{improving} of the {n} other evaluated {policies} {verb} an objective by at least its "
+        f"step, but {join_words(parts)}, so there is no alternative to weigh against this one."
+    )
+    return NoAlternative(improving=improving, causes=causes), text
+
+
+def _noise(alt_returns, chosen_returns, pref: np.ndarray) -> Noise | None:
+    a, c = np.asarray(alt_returns, dtype=float), np.asarray(chosen_returns, dtype=float)
+    deltas = difference_noise(a, c)
+    utility = difference_noise(a @ pref, c @ pref)
+    if deltas is None or utility is None:
+        return None
+    return Noise(deltas=deltas.tolist(), utility=float(utility))
+
+
+def _what_it_does(
+    spec: BehaviourSpec | None, alt: BehaviourSummary | None, chosen: BehaviourSummary | None
+) -> str | None:
+    if alt is None:
+        return None
+    phrase = behaviour_phrase(spec, alt)
+    if phrase is None:
+        return None
+    also = " also" if chosen is not None and same_behaviour(spec, alt, chosen) else ""
+    return f"With it I would{also} {phrase} ({measured_numbers(spec, alt)})."
 
 
 def explain(
@@ -275,11 +456,17 @@ def explain(
     max_v=None,
     max_count=None,
     decimals: int = 2,
+    spec: BehaviourSpec | None = None,
+    behaviours: dict[str, BehaviourSummary] | None = None,
+    episode_returns: dict[str, list[list[float]]] | None = None,
 ) -> Explanation:
     """Explain the chosen policy against the candidates under ``preference``.
 
     Parameters left as ``None`` come from :func:`default_parameters`; the result
     records which. The chosen policy is recognised among the candidates by id.
+    ``behaviours`` (by id) says what each policy was measured doing, phrased with
+    the preset's ``spec``; ``episode_returns`` (by id, one row per episode) gives
+    the noise that marks differences the evaluations cannot tell apart.
     """
     _check_decimals(decimals)
     n_obj = len(vocab.objectives)
@@ -294,36 +481,59 @@ def explain(
     step = d_step if delta_v is None else np.asarray(delta_v, dtype=float)
     cap = d_cap if max_v is None else np.asarray(max_v, dtype=float)
     count = d_count if max_count is None else np.asarray(max_count)
+    behaviours = behaviours or {}
+    episode_returns = episode_returns or {}
 
     alts = find_alternatives(
         chosen, cands, pref, step, cap, count, ids, chosen_id=chosen_id, names=vocab.names
     )
     chosen_utility = float(chosen @ pref)
-    explained = [
-        ExplainedAlternative(
-            **a.model_dump(),
-            sentence=describe_alternative(vocab, a, chosen, chosen_utility, decimals),
+    mine = behaviours.get(chosen_id)
+    explained = []
+    for a in alts:
+        noise = None
+        if a.id in episode_returns and chosen_id in episode_returns:
+            noise = _noise(episode_returns[a.id], episode_returns[chosen_id], pref)
+        does = _what_it_does(spec, behaviours.get(a.id), mine)
+        explained.append(
+            ExplainedAlternative(
+                **a.model_dump(),
+                sentence=describe_alternative(
+                    vocab, a, chosen, chosen_utility, decimals, noise=noise, what_it_does=does
+                ),
+                behaviour=behaviours.get(a.id),
+                does=behaviour_phrase(spec, behaviours[a.id]) if a.id in behaviours else None,
+                noise=noise,
+                within_noise=None
+                if noise is None
+                else [noise.delta_within(j, d) for j, d in enumerate(a.deltas)],
+                utility_within_noise=None
+                if noise is None
+                else noise.utility_within(a.utility - chosen_utility),
+            )
         )
-        for a in alts
-    ]
-    sentences = [describe_chosen(vocab, chosen, chosen_id, decimals)]
-    n_others = sum(1 for cid in ids if cid != chosen_id)
-    if n_others == 0:
+    sentences = [describe_chosen(vocab, chosen, chosen_id, decimals, spec, mine)]
+    others = np.array([v for v, cid in zip(cands, ids, strict=True) if cid != chosen_id])
+    missing = None
+    if len(others) == 0:
         sentences.append(
             "No other policy was evaluated, so there is no alternative to weigh against this one."
         )
     elif not explained:
-        policies = "policy" if n_others == 1 else "policies"
-        sentences.append(
-            f"None of the {n_others} other evaluated {policies} improves an objective by at "
-            "least its step, so there is no alternative to weigh against this one."
-        )
+        missing, text = no_alternative_reason(vocab, chosen, others, step, cap, count)
+        sentences.append(text)
     sentences.extend(a.sentence for a in explained)
 
     return Explanation(
         objectives=[ObjectiveInfo(**o.model_dump()) for o in vocab.objectives],
         preference=pref.tolist(),
-        chosen=ChosenInfo(id=chosen_id, values=chosen.tolist(), utility=chosen_utility),
+        chosen=ChosenInfo(
+            id=chosen_id,
+            values=chosen.tolist(),
+            utility=chosen_utility,
+            behaviour=mine,
+            does=behaviour_phrase(spec, mine) if mine is not None else None,
+        ),
         candidates=len(ids),
         parameters=Parameters(
             delta_v=np.asarray(step, dtype=float).tolist(),
@@ -332,5 +542,7 @@ def explain(
             defaulted=defaulted,
         ),
         alternatives=explained,
+        no_alternative=missing,
+        noise_rule=NOISE_RULE,
         sentences=sentences,
     )

@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from v2f_cli.envs.behaviour import BehaviourMeter, EpisodeMotion
 from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.envs.vector import make_single_env, reward_vector
 from v2f_cli.errors import UserError
@@ -41,7 +42,8 @@ class EpisodeResult:
     returns: list[float]  # undiscounted per-objective return, raw units
     scalar_return: float  # the env's own scalar reward, summed
     length: int
-    terminated: bool
+    terminated: bool  # ended before the time limit (the legged robots: fell)
+    motion: EpisodeMotion | None  # None: the preset measures no forward motion
 
 
 def run_episodes(
@@ -57,13 +59,16 @@ def run_episodes(
     if not isinstance(space, gym.spaces.Box):
         raise ValueError(f"{preset.name}: the actor needs a Box action space")
     low, high = space.low, space.high
+    meter = BehaviourMeter(preset.behaviour, preset.name) if preset.behaviour else None
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one small MLP per step: threads only add overhead
     results: list[EpisodeResult] = []
     try:
         for k in range(episodes):
-            obs, _ = env.reset(seed=seed + k)
+            obs, reset_info = env.reset(seed=seed + k)
             env.action_space.seed(seed + k)
+            if meter is not None:
+                meter.reset(reset_info)
             returns = np.zeros(preset.n_objectives)
             scalar, length = 0.0, 0
             while True:
@@ -71,11 +76,14 @@ def run_episodes(
                 action = np.clip(action, low, high).reshape(space.shape)
                 obs, reward, terminated, truncated, info = env.step(action)
                 returns += reward_vector(preset, reward, info)
+                if meter is not None:
+                    meter.step(info)
                 scalar += float(np.sum(np.asarray(reward)))
                 length += 1
                 if terminated or truncated:
                     break
-            result = EpisodeResult(returns.tolist(), scalar, length, bool(terminated))
+            motion = meter.result() if meter is not None else None
+            result = EpisodeResult(returns.tolist(), scalar, length, bool(terminated), motion)
             results.append(result)
             if on_episode is not None:
                 on_episode(result)
@@ -107,6 +115,8 @@ def summarize(
         returns=returns.tolist(),
         scalar_returns=scalars.tolist(),
         lengths=[e.length for e in episodes],
+        terminated=[e.terminated for e in episodes],
+        motion=None if preset.behaviour is None else [e.motion for e in episodes if e.motion],
         mean=returns.mean(axis=0).tolist(),
         std=returns.std(axis=0).tolist(),
         scalar_mean=float(scalars.mean()),

@@ -25,8 +25,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, Field, ValidationError
 
+from v2f_cli.envs.behaviour import EpisodeMotion
 from v2f_cli.errors import UserError
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
@@ -39,6 +40,9 @@ class EvalResult(BaseModel):
     """One cached evaluation: every episode, and the statistics printed from them.
 
     ``std`` is the population standard deviation over the episodes (ddof 0).
+    ``terminated`` and ``motion`` say what the robot did in each episode (see
+    :mod:`v2f_cli.envs.behaviour`); both are required, so an entry written before
+    they were measured fails validation and is evaluated again.
     """
 
     run: str
@@ -51,6 +55,10 @@ class EvalResult(BaseModel):
     returns: list[list[float]]
     scalar_returns: list[float]
     lengths: list[int]
+    terminated: list[bool] = Field(description="Per episode: ended before the time limit.")
+    motion: list[EpisodeMotion] | None = Field(
+        description="Per episode forward motion; None where the preset measures none."
+    )
     mean: list[float]
     std: list[float]
     scalar_mean: float

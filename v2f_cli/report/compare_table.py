@@ -24,6 +24,7 @@ from rich.table import Table
 
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
+from v2f_cli.learn.methods import method_of
 from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, list_runs, open_run, shown_status
@@ -40,13 +41,42 @@ def _finished(runs: list[tuple[RunFolder, RunRecord]]) -> list[tuple[RunFolder, 
     return [(f, r) for f, r in runs if r.status == "finished"]
 
 
+#: Refs that stand for several labels: every finished run whose method matches.
+GROUP_LABELS = {"single-objective": lambda record: not method_of(record.algo).has_ccs}
+#: Words between refs that only read well ("single-objective vs PPO_CCS").
+SEPARATORS = {"vs", "vs.", "versus"}
+
+
+def _runs_in_group(
+    group: str, finished: list[tuple[RunFolder, RunRecord]], env: str | None
+) -> list[tuple[RunFolder, RunRecord]]:
+    """Every finished run of the group's methods (on ``env`` if given)."""
+    member = GROUP_LABELS[group]
+    matches = [(f, r) for f, r in finished if member(r) and (env is None or r.env == env)]
+    if not matches:
+        where = f" on env '{env}'" if env is not None else ""
+        raise UserError(
+            f"no finished {group} runs{where}; train one, e.g. 'v2f train ant --algo ppo'"
+        )
+    return matches
+
+
 def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFolder, RunRecord]]:
     """The runs a comparison is about, oldest first within a label.
 
     No refs: the latest finished run of each label, on ``env`` or else on the env
-    of the latest finished run. A ref is a run id or path, else a method label
-    (every finished run with that label, on ``env`` if given).
+    of the latest finished run. A ref is a run id or path, a group label
+    (``single-objective``: every single-objective PPO label), else a method label
+    (every finished run with that label, on ``env`` if given). ``vs`` between refs
+    is read as a separator.
     """
+    given = bool(refs)
+    refs = [r for r in refs if r.lower() not in SEPARATORS]
+    if given and not refs:
+        raise UserError(
+            "nothing to compare: name runs or labels around 'vs', e.g. "
+            "'v2f compare single-objective vs PPO_CCS'"
+        )
     finished = _finished(list_runs(runs_dir))
     if not refs:
         if env is not None:
@@ -65,6 +95,10 @@ def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFol
 
     chosen: dict[str, tuple[RunFolder, RunRecord]] = {}
     for ref in refs:
+        if ref.lower() in GROUP_LABELS:
+            for found in _runs_in_group(ref.lower(), finished, env):
+                chosen[found[1].id] = found
+            continue
         opened: RunFolder | None
         try:
             opened = open_run(ref, runs_dir)

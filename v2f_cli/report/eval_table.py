@@ -5,8 +5,14 @@ from __future__ import annotations
 from rich.markup import escape
 from rich.table import Table
 
-from v2f_cli.registry.eval_cache import Evaluated
+from v2f_cli.explain.behaviour import BehaviourSummary, summarize_behaviour
+from v2f_cli.registry.eval_cache import EvalResult, Evaluated
 from v2f_cli.registry.run_record import RunRecord
+
+
+def behaviour_of(result: EvalResult) -> BehaviourSummary:
+    """What the evaluated policy did over its episodes."""
+    return summarize_behaviour(result.lengths, result.terminated, result.motion)
 
 
 def pm(mean: float, std: float, digits: int = 2) -> str:
@@ -26,19 +32,31 @@ def eval_table(record: RunRecord, evaluated: list[Evaluated]) -> Table:
         table.add_column(escape(short), justify="right")
     table.add_column("env return", justify="right")
     table.add_column("length", justify="right")
+    table.add_column("ended early", justify="right")
+    moves = first.motion is not None
+    if moves:
+        table.add_column("speed", justify="right")
     table.add_column("source")
     selected = record.summary.selected
     for e in evaluated:
         r = e.result
+        b = behaviour_of(r)
         name = f"{r.policy} (selected)" if r.policy == selected else r.policy
+        speed = [f"{b.speed:.2f}"] if moves and b.speed is not None else ([""] if moves else [])
         table.add_row(
             name,
             *(pm(m, s) for m, s in zip(r.mean, r.std, strict=True)),
             pm(r.scalar_mean, r.scalar_std),
             pm(r.length_mean, r.length_std, 1),
+            f"{b.terminated}/{b.episodes}",
+            *speed,
             "cache" if e.cached else "new",
         )
-    table.caption = "mean ± std (population) over the episodes of undiscounted raw returns"
+    table.caption = (
+        "mean ± std (population) over the episodes of undiscounted raw returns; ended early: "
+        "episodes that terminated before the time limit"
+        + ("; speed: mean forward speed over every step" if moves else "")
+    )
     return table
 
 
@@ -51,6 +69,7 @@ def eval_json(record: RunRecord, evaluated: list[Evaluated]) -> dict:
         "results": [
             e.result.model_dump()
             | {
+                "behaviour": behaviour_of(e.result).model_dump(),
                 "selected": e.result.policy == selected,
                 "cached": e.cached,
                 "cache_file": str(e.path),

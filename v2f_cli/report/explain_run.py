@@ -3,9 +3,11 @@
 The chosen policy is the run's selected one (run.json ``summary.selected``);
 the candidates are the CCS members that run.json lists, each replayed by
 `v2f eval` (missing evaluations are run first and cached). Every number in the
-explanation is an evaluated mean return, so each alternative names a snapshot
-that ``v2f eval RUN --policy SNAPSHOT`` replays with the same numbers. The
-preference is run.json's ``summary.preference`` (weights on raw values).
+explanation is an evaluated mean return or a measured behaviour (speed,
+distance, episode length, falls), so each alternative names a snapshot that
+``v2f eval RUN --policy SNAPSHOT`` replays with the same numbers. The
+preference is run.json's ``summary.preference`` (weights on raw values). The
+notes say how the run chose its policy, from what run.json recorded.
 
 A single-objective PPO run has no CCS: its final policy is described alone.
 """
@@ -22,15 +24,46 @@ from v2f_cli.errors import UserError
 from v2f_cli.explain.alternatives import ExplainInputError
 from v2f_cli.explain.templates import explain
 from v2f_cli.learn.methods import method_of
+from v2f_cli.learn.selection import SELECTION_SEED
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.run_record import RunRecord
+from v2f_cli.report.eval_table import behaviour_of
 
-#: How run.json's ``selected_by`` chose the reported policy, as the notes say it.
-SELECTED_BY = {
-    "eval": "by deterministic replays on held-out seeds",
-    "training": "by the returns measured during training",
-    "final policy": "as its final policy",
-}
+
+def selection_note(
+    record: RunRecord, chosen: str, better: list[str], episodes: int, seed: int
+) -> str:
+    """Why the run chose ``chosen`` although ``better`` score higher on these episodes:
+    the reason that holds, read from what run.json recorded."""
+    names = ", ".join(better)
+    scores = "scores" if len(better) == 1 else "score"
+    here = f"replayed on these {episodes} episodes from seed {seed}, {names} {scores} higher"
+    by = record.summary.selected_by
+    if by == "eval":
+        n = int(record.config.get("select_episodes", 0))
+        recorded = {m.snapshot: m.utility_selection for m in record.summary.ccs}
+        shown = [
+            f"{name} {recorded[name]:.2f}"
+            for name in [chosen, *better]
+            if recorded.get(name) is not None
+        ]
+        utilities = f" (utilities there: {', '.join(shown)})" if shown else ""
+        if (n, SELECTION_SEED) == (episodes, seed):
+            return (
+                f"The run selected {chosen} on these same {n} episodes from seed {seed}"
+                f"{utilities}; {here}, so its snapshots changed since it was selected."
+            )
+        return (
+            f"The run selected {chosen} by deterministic replays of {n} other episodes (from "
+            f"seed {SELECTION_SEED}){utilities}; {here}: the two sets of episodes rank them "
+            "differently."
+        )
+    if by == "training":
+        return (
+            f"The run selected {chosen} by the returns its stochastic policy measured during "
+            f"training (select_by = training); {here} with deterministic actions."
+        )
+    return f"run.json does not record how {chosen} was selected; {here}."
 
 
 def explanation_data(
@@ -66,8 +99,14 @@ def explanation_data(
         )
     preference = record.summary.preference
     if preference is None:
-        preference = preference_weights(preset, str(record.config.get("prefer", "env"))).tolist()
+        prefer = str(record.config.get("prefer", "env"))
+        preference = preference_weights(preset, prefer).tolist()
+        notes.append(
+            f"run.json records no preference (the run did not finish its summary); this uses "
+            f"--prefer {prefer} from its config."
+        )
     values = [evaluated[i].result.mean for i in ids]
+    behaviours = {i: behaviour_of(evaluated[i].result) for i in ids}
     try:
         explanation = explain(
             preset.vocabulary,
@@ -79,6 +118,9 @@ def explanation_data(
             delta_v=delta_v,
             max_v=max_v,
             max_count=max_count,
+            spec=preset.behaviour,
+            behaviours=behaviours,
+            episode_returns={i: evaluated[i].result.returns for i in ids},
         )
     except ExplainInputError as err:
         raise UserError(f"cannot explain run {record.id}: {err}") from None
@@ -87,12 +129,7 @@ def explanation_data(
         if i != chosen and float(np.dot(preference, v)) > explanation.chosen.utility
     ]  # fmt: skip
     if better:
-        how = SELECTED_BY.get(str(record.summary.selected_by), "by its own measurements")
-        notes.append(
-            f"The run selected {chosen} {how}; "
-            f"replayed on these episodes, {', '.join(better)} "
-            f"{'scores' if len(better) == 1 else 'score'} higher under the same preference."
-        )
+        notes.append(selection_note(record, chosen, better, episodes, seed))
     return {
         "run": record.id,
         "env": record.env,
@@ -106,6 +143,7 @@ def explanation_data(
                 "cache_file": str(evaluated[i].path),
                 "cached": evaluated[i].cached,
                 "mean": evaluated[i].result.mean,
+                "behaviour": behaviours[i].model_dump(),
             }
             for i in ids
         ],

@@ -1,0 +1,119 @@
+"""What a policy does, in words: measured behaviour turned into phrases.
+
+An evaluation records, per episode, the length, whether it terminated early
+and, where the preset measures it, the forward displacement and mean forward
+speed (:mod:`v2f_cli.envs.behaviour`). :func:`summarize_behaviour` pools the
+episodes; :func:`behaviour_phrase` picks the preset's phrase for the pooled speed
+and adds what ended the episodes. Phrases are base-form verb phrases ("walk
+forward at 1.40 m/s"), so one phrase serves "I plan to ..." and "With it I
+would ...". Nothing here is a fixed description of the env: every phrase is
+chosen by a measured number, and that number is printed beside it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from v2f_cli.envs.behaviour import BehaviourSpec, EpisodeMotion
+
+#: How episodes that terminate early are phrased when the preset says nothing.
+NEUTRAL_TERMINATED = "end early after about {steps} steps"
+
+
+class BehaviourSummary(BaseModel):
+    """What a policy did over its evaluation episodes."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    episodes: int
+    length_mean: float = Field(description="Mean episode length, steps.")
+    lengths_equal: bool = Field(description="Every episode had the same length.")
+    terminated: int = Field(description="Episodes that ended before the time limit.")
+    terminated_length: float | None = Field(description="Their mean length (None: none did).")
+    speed: float | None = Field(
+        description="Mean forward speed over every step of the episodes (None: not measured)."
+    )
+    displacement: float | None = Field(description="Mean forward displacement.")
+
+
+def summarize_behaviour(
+    lengths: list[int], terminated: list[bool], motion: list[EpisodeMotion] | None
+) -> BehaviourSummary:
+    """Pool one evaluation's episodes."""
+    n = len(lengths)
+    if n == 0 or len(terminated) != n or (motion is not None and len(motion) != n):
+        raise ValueError("lengths, terminated and motion need one entry per episode")
+    ended = [length for length, t in zip(lengths, terminated, strict=True) if t]
+    speed = None
+    if motion:
+        # over all steps, not a mean of episode means: a fall after 40 fast steps must
+        # not outweigh 1000 standing ones (and speed x time then matches displacement)
+        steps = np.asarray(lengths, dtype=float)
+        speed = float(np.dot([m.speed for m in motion], steps) / steps.sum())
+    return BehaviourSummary(
+        episodes=n,
+        length_mean=float(np.mean(lengths)),
+        lengths_equal=len(set(lengths)) == 1,
+        terminated=len(ended),
+        terminated_length=float(np.mean(ended)) if ended else None,
+        speed=speed,
+        displacement=float(np.mean([m.displacement for m in motion])) if motion else None,
+    )
+
+
+def about_steps(steps: float) -> int:
+    """A step count as a person says "about": to the nearest 10 from 100 on."""
+    return int(round(steps, -1)) if steps >= 100 else int(round(steps))
+
+
+def _speeds(speed: float) -> dict[str, str]:
+    return {"speed": f"{speed:.2f}", "abs_speed": f"{abs(speed):.2f}"}
+
+
+def motion_phrase(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None:
+    """The speed band's phrase ("walk forward at 1.40 m/s"); None if nothing is measured."""
+    if spec is None or b.speed is None:
+        return None
+    return spec.band(b.speed).phrase.format(**_speeds(b.speed))
+
+
+def ending_phrase(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None:
+    """How early endings read ("fall after about 250 steps in 3 of 10 episodes")."""
+    if b.terminated == 0 or b.terminated_length is None:
+        return None
+    template = spec.terminated_phrase if spec is not None else NEUTRAL_TERMINATED
+    text = template.format(steps=about_steps(b.terminated_length))
+    if b.terminated < b.episodes:
+        text += f" in {b.terminated} of {b.episodes} episodes"
+    return text
+
+
+def behaviour_phrase(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None:
+    """Motion and ending together, base form; None when there is nothing to say."""
+    parts = [p for p in (motion_phrase(spec, b), ending_phrase(spec, b)) if p]
+    return " and ".join(parts) if parts else None
+
+
+def measured_numbers(spec: BehaviourSpec | None, b: BehaviourSummary) -> str:
+    """The numbers a phrase was chosen by: "0.02 m/s, 0.40 m over 1000 steps"."""
+    steps = (
+        f"{b.length_mean:.0f} steps" if b.lengths_equal else f"a mean of {b.length_mean:.0f} steps"
+    )
+    if spec is None or b.speed is None or b.displacement is None:
+        return f"episodes of {steps}"
+    phrase = spec.band(b.speed).phrase
+    shown = "{speed}" in phrase or "{abs_speed}" in phrase
+    speed = "" if shown else f"{b.speed:.2f} {spec.speed_unit}, "
+    return f"{speed}{b.displacement:.2f} {spec.distance_unit} forward over {steps}"
+
+
+def same_behaviour(spec: BehaviourSpec | None, a: BehaviourSummary, b: BehaviourSummary) -> bool:
+    """Whether two policies get the same phrase apart from its numbers."""
+    if (a.terminated == 0) != (b.terminated == 0) or (a.terminated == a.episodes) != (
+        b.terminated == b.episodes
+    ):
+        return False
+    if spec is None or a.speed is None or b.speed is None:
+        return True
+    return spec.band(a.speed) == spec.band(b.speed)
