@@ -89,6 +89,7 @@ def measured(speed: float, episodes: int = 3):
         [e.length for e in played],
         [e.terminated for e in played],
         [e.motion for e in played if e.motion is not None],
+        time_limit=1000,
     )
     return preset, played, summary
 
@@ -133,7 +134,7 @@ def test_plan_sentence_prints_the_numbers_that_chose_the_phrase():
 def test_some_falls_say_how_many():
     spec = get_preset("ant").behaviour
     motion = [EpisodeMotion(displacement=10.0, speed=1.0)] * 4
-    summary = summarize_behaviour([1000, 740, 1000, 760], [False, True, False, True], motion)
+    summary = summarize_behaviour([1000, 740, 1000, 760], [False, True, False, True], motion, 1000)
     assert behaviour_phrase(spec, summary) == (
         "walk forward at 1.00 m/s and fall after about 750 steps in 2 of 4 episodes"
     )
@@ -144,27 +145,34 @@ def test_pooled_speed_is_over_steps_not_episodes():
     """A fast fall of 40 steps does not make 960 standing steps read as walking."""
     spec = get_preset("ant").behaviour
     motion = [EpisodeMotion(displacement=4.0, speed=2.0), EpisodeMotion(displacement=0, speed=0)]
-    summary = summarize_behaviour([40, 960], [True, False], motion)
+    summary = summarize_behaviour([40, 960], [True, False], motion, 1000)
     assert summary.speed == pytest.approx(2.0 * 40 / 1000)
     assert behaviour_phrase(spec, summary).startswith("stand in place")
 
 
 def test_a_preset_without_behaviour_is_phrased_neutrally():
-    summary = summarize_behaviour([8, 8], [False, False], None)
+    summary = summarize_behaviour([8, 8], [False, False], None, 1000)
     assert behaviour_phrase(None, summary) is None
     assert (
         plan_sentence("p", None, summary) == "I plan to carry out policy p (episodes of 8 steps)."
     )
-    early = summarize_behaviour([30, 50], [True, True], None)
+    early = summarize_behaviour([30, 50], [True, True], None, 1000)
     assert behaviour_phrase(None, early) == "end early after about 40 steps"
+    # without a time limit, termination is how every episode ends: never "early"
+    natural = summarize_behaviour([8, 8], [True, True], None, None)
+    assert natural.terminated == 0 and behaviour_phrase(None, natural) is None
 
 
 def test_same_behaviour_compares_phrases_not_numbers():
     spec = get_preset("ant").behaviour
-    still = summarize_behaviour([1000], [False], [EpisodeMotion(displacement=0.1, speed=0.01)])
-    still2 = summarize_behaviour([1000], [False], [EpisodeMotion(displacement=-0.3, speed=-0.05)])
-    walker = summarize_behaviour([1000], [False], [EpisodeMotion(displacement=50, speed=1.0)])
-    faller = summarize_behaviour([300], [True], [EpisodeMotion(displacement=0.1, speed=0.01)])
+    still = summarize_behaviour(
+        [1000], [False], [EpisodeMotion(displacement=0.1, speed=0.01)], 1000
+    )
+    still2 = summarize_behaviour(
+        [1000], [False], [EpisodeMotion(displacement=-0.3, speed=-0.05)], 1000
+    )
+    walker = summarize_behaviour([1000], [False], [EpisodeMotion(displacement=50, speed=1.0)], 1000)
+    faller = summarize_behaviour([300], [True], [EpisodeMotion(displacement=0.1, speed=0.01)], 1000)
     assert same_behaviour(spec, still, still2)
     assert not same_behaviour(spec, still, walker)
     assert not same_behaviour(spec, still, faller)

@@ -150,3 +150,35 @@ def test_a_better_alternative_note_says_how_the_run_selected(runs, selected_by, 
     assert reason in note
     other = "training" if selected_by == "eval" else "held-out"
     assert other not in note
+
+
+def test_no_alternative_names_the_count_cap_on_a_real_run(runs):
+    """The issue's case: --max-count 0 used to be blamed on the step."""
+    _, ccs, _ = runs
+    data = explain_json(ccs, "--episodes", "2", "--delta-v", "0.01", "--max-count", "0")
+    exp = data["explanation"]
+    assert exp["alternatives"] == []
+    missing = exp["no_alternative"]
+    if missing["improving"] == 0:
+        pytest.skip("no toy member improves on the selected one by 0.01")
+    assert "max_count" in missing["causes"].values()
+    assert "--max-count is 0" in exp["sentences"][1]
+    assert "None of the" not in exp["sentences"][1]
+
+
+def test_the_plan_is_measured_and_each_evaluation_carries_its_behaviour(runs):
+    _, ccs, _ = runs
+    data = explain_json(ccs, "--episodes", "2")
+    for e in data["evaluations"]:
+        b = e["behaviour"]
+        assert b["episodes"] == 2 and b["length_mean"] == 8  # the toy task's horizon
+        assert b["speed"] is None  # the toy task measures no motion
+    chosen = data["explanation"]["chosen"]["id"]
+    assert (
+        f"I plan to carry out policy {chosen} (episodes of 8 steps)."
+        in (data["explanation"]["sentences"][0])
+    )
+    blob = cli_json("eval", ccs, "--episodes", "2")["results"][0]
+    # the toy task ends by termination at its horizon: recorded, but not an early end
+    assert blob["terminated"] == [True, True] and blob["time_limit"] is None
+    assert blob["motion"] is None and blob["behaviour"]["terminated"] == 0

@@ -34,6 +34,18 @@ def make_single_env(preset: EnvPreset) -> gym.Env:
     return gym.make(preset.gym_id, **preset.kwargs)
 
 
+def time_limit(preset: EnvPreset) -> int | None:
+    """Steps after which the env truncates an episode; None: it has no time limit (the
+    toy task ends by termination at its horizon, which is its natural end)."""
+    if preset.source == "toy":
+        return None
+    if preset.source == "mo-gymnasium":
+        import mo_gymnasium  # noqa: F401  (registers the MO ids)
+    if "max_episode_steps" in preset.kwargs:
+        return int(preset.kwargs["max_episode_steps"])
+    return gym.spec(preset.gym_id).max_episode_steps
+
+
 def reward_vector(preset: EnvPreset, reward, info: dict) -> np.ndarray:
     """The per-objective reward of one step, in the preset's objective order."""
     if preset.source == "toy":

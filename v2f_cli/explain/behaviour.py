@@ -29,7 +29,7 @@ class BehaviourSummary(BaseModel):
     episodes: int
     length_mean: float = Field(description="Mean episode length, steps.")
     lengths_equal: bool = Field(description="Every episode had the same length.")
-    terminated: int = Field(description="Episodes that ended before the time limit.")
+    terminated: int = Field(description="Episodes that terminated before the time limit.")
     terminated_length: float | None = Field(description="Their mean length (None: none did).")
     speed: float | None = Field(
         description="Mean forward speed over every step of the episodes (None: not measured)."
@@ -38,13 +38,21 @@ class BehaviourSummary(BaseModel):
 
 
 def summarize_behaviour(
-    lengths: list[int], terminated: list[bool], motion: list[EpisodeMotion] | None
+    lengths: list[int],
+    terminated: list[bool],
+    motion: list[EpisodeMotion] | None,
+    time_limit: int | None,
 ) -> BehaviourSummary:
-    """Pool one evaluation's episodes."""
+    """Pool one evaluation's episodes. An episode ended early when it terminated before
+    ``time_limit``; an env without one (None) ends by termination, never early."""
     n = len(lengths)
     if n == 0 or len(terminated) != n or (motion is not None and len(motion) != n):
         raise ValueError("lengths, terminated and motion need one entry per episode")
-    ended = [length for length, t in zip(lengths, terminated, strict=True) if t]
+    ended = [
+        length
+        for length, t in zip(lengths, terminated, strict=True)
+        if t and time_limit is not None and length < time_limit
+    ]
     speed = None
     if motion:
         # over all steps, not a mean of episode means: a fall after 40 fast steps must

@@ -23,7 +23,7 @@ import torch
 
 from v2f_cli.envs.behaviour import BehaviourMeter, EpisodeMotion
 from v2f_cli.envs.presets import EnvPreset, get_preset
-from v2f_cli.envs.vector import make_single_env, reward_vector
+from v2f_cli.envs.vector import make_single_env, reward_vector, time_limit
 from v2f_cli.errors import UserError
 from v2f_cli.learn.records import TOPIC_EVAL, EvalRecord
 from v2f_cli.learn.snapshots import Policy, load_snapshot
@@ -116,6 +116,7 @@ def summarize(
         scalar_returns=scalars.tolist(),
         lengths=[e.length for e in episodes],
         terminated=[e.terminated for e in episodes],
+        time_limit=time_limit(preset),
         motion=None if preset.behaviour is None else [e.motion for e in episodes if e.motion],
         mean=returns.mean(axis=0).tolist(),
         std=returns.std(axis=0).tolist(),

@@ -55,7 +55,10 @@ class EvalResult(BaseModel):
     returns: list[list[float]]
     scalar_returns: list[float]
     lengths: list[int]
-    terminated: list[bool] = Field(description="Per episode: ended before the time limit.")
+    terminated: list[bool] = Field(description="Per episode: ended by termination.")
+    time_limit: int | None = Field(
+        description="The env's time limit; None: it has none, and termination is its end."
+    )
     motion: list[EpisodeMotion] | None = Field(
         description="Per episode forward motion; None where the preset measures none."
     )

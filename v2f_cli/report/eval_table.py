@@ -12,7 +12,7 @@ from v2f_cli.registry.run_record import RunRecord
 
 def behaviour_of(result: EvalResult) -> BehaviourSummary:
     """What the evaluated policy did over its episodes."""
-    return summarize_behaviour(result.lengths, result.terminated, result.motion)
+    return summarize_behaviour(result.lengths, result.terminated, result.motion, result.time_limit)
 
 
 def pm(mean: float, std: float, digits: int = 2) -> str:
