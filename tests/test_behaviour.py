@@ -18,8 +18,9 @@ from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.envs.vocab import Objective, Vocabulary
 from v2f_cli.explain.behaviour import (
     about_steps,
-    behaviour_phrase,
+    ending_sentence,
     measured_numbers,
+    motion_phrase,
     same_behaviour,
     summarize_behaviour,
 )
@@ -102,7 +103,7 @@ def measured(speed: float, episodes: int = 3):
         (0.3, "creep forward at 0.30 m/s"),
         (0.8, "walk forward at 0.80 m/s"),
         (-0.5, "move backward at 0.50 m/s"),
-        (0.95, "walk forward at 0.95 m/s and fall after about 250 steps"),
+        (0.95, "walk forward at 0.95 m/s"),
     ],
 )
 def test_each_motion_gets_the_phrase_its_numbers_choose(speed, phrase):
@@ -113,12 +114,18 @@ def test_each_motion_gets_the_phrase_its_numbers_choose(speed, phrase):
         assert e.motion.displacement == pytest.approx(speed * DT * e.length)
         assert e.terminated == (speed > 0.9)
         assert e.length == (250 if speed > 0.9 else 1000)
-    assert behaviour_phrase(preset.behaviour, summary) == phrase
+    assert motion_phrase(preset.behaviour, summary) == phrase
     plan = plan_sentence("seg002", preset.behaviour, summary)
     assert plan.startswith(f"I plan to {phrase} (")
-    assert plan.endswith("by carrying out policy seg002.")
+    falls = "In every evaluation episode it fell after about 250 steps."
+    if speed > 0.9:
+        assert plan.endswith(f"by carrying out policy seg002. {falls}")
+    else:
+        assert plan.endswith("by carrying out policy seg002.") and "fell" not in plan
     if speed < 0.1:
         assert "forward at" not in plan  # a standing or backward policy never moves forward
+    if speed < -0.1:
+        assert "m backward over" in plan and "m forward" not in plan
 
 
 def test_plan_sentence_prints_the_numbers_that_chose_the_phrase():
@@ -135,10 +142,11 @@ def test_some_falls_say_how_many():
     spec = get_preset("ant").behaviour
     motion = [EpisodeMotion(displacement=10.0, speed=1.0)] * 4
     summary = summarize_behaviour([1000, 740, 1000, 760], [False, True, False, True], motion, 1000)
-    assert behaviour_phrase(spec, summary) == (
-        "walk forward at 1.00 m/s and fall after about 750 steps in 2 of 4 episodes"
+    assert motion_phrase(spec, summary) == "walk forward at 1.00 m/s"
+    assert ending_sentence(spec, summary) == (
+        "In 2 of 4 evaluation episodes it fell after about 750 steps."
     )
-    assert "a mean of 875 steps" in measured_numbers(spec, summary)
+    assert "over 875 steps on average" in measured_numbers(spec, summary)
 
 
 def test_pooled_speed_is_over_steps_not_episodes():
@@ -147,20 +155,22 @@ def test_pooled_speed_is_over_steps_not_episodes():
     motion = [EpisodeMotion(displacement=4.0, speed=2.0), EpisodeMotion(displacement=0, speed=0)]
     summary = summarize_behaviour([40, 960], [True, False], motion, 1000)
     assert summary.speed == pytest.approx(2.0 * 40 / 1000)
-    assert behaviour_phrase(spec, summary).startswith("stand in place")
+    assert motion_phrase(spec, summary) == "stand in place"
 
 
 def test_a_preset_without_behaviour_is_phrased_neutrally():
     summary = summarize_behaviour([8, 8], [False, False], None, 1000)
-    assert behaviour_phrase(None, summary) is None
+    assert motion_phrase(None, summary) is None and ending_sentence(None, summary) is None
     assert (
         plan_sentence("p", None, summary) == "I plan to carry out policy p (episodes of 8 steps)."
     )
     early = summarize_behaviour([30, 50], [True, True], None, 1000)
-    assert behaviour_phrase(None, early) == "end early after about 40 steps"
+    assert ending_sentence(None, early) == (
+        "In every evaluation episode it ended early after about 40 steps."
+    )
     # without a time limit, termination is how every episode ends: never "early"
     natural = summarize_behaviour([8, 8], [True, True], None, None)
-    assert natural.terminated == 0 and behaviour_phrase(None, natural) is None
+    assert natural.terminated == 0 and ending_sentence(None, natural) is None
 
 
 def test_same_behaviour_compares_phrases_not_numbers():
@@ -175,7 +185,7 @@ def test_same_behaviour_compares_phrases_not_numbers():
     faller = summarize_behaviour([300], [True], [EpisodeMotion(displacement=0.1, speed=0.01)], 1000)
     assert same_behaviour(spec, still, still2)
     assert not same_behaviour(spec, still, walker)
-    assert not same_behaviour(spec, still, faller)
+    assert same_behaviour(spec, still, faller)  # the fall is its own sentence
 
 
 def test_about_steps_rounds_like_a_person():
@@ -187,6 +197,8 @@ def test_bands_must_open_and_rise():
     keys = {"position_key": "x_position", "velocity_key": "x_velocity"}
     with pytest.raises(ValidationError, match="must start"):
         BehaviourSpec(**keys, bands=[{"at_least": 0.0, "phrase": "x"}])
+    with pytest.raises(ValidationError, match="may use"):
+        BehaviourSpec(**keys, bands=[{"at_least": None, "phrase": "go at {speeed}"}])
     with pytest.raises(ValidationError, match="rising"):
         BehaviourSpec(
             **keys, bands=[band, {"at_least": 1, "phrase": "a"}, {"at_least": 0.5, "phrase": "b"}]

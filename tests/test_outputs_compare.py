@@ -195,3 +195,13 @@ def test_single_objective_with_no_such_runs_is_one_line(runs):
     assert "no finished single-objective runs" in line and "--algo ppo" in line
     line = one_error_line(runner.invoke(app, ["compare", "vs"]))
     assert "nothing to compare" in line
+
+
+def test_labels_without_env_take_the_env_every_name_has(runs):
+    """A PPO run on another env, newer than all, does not break the design card's usage."""
+    root, ccs, ppo = runs
+    clone(root, ppo, "20990101-000000-toy3-ppo", env="toy3", created="2099-01-01T00:00:00")
+    data = json.loads(compare("single-objective", "vs", "PPO_CCS"))
+    assert data["env"] == "toy" and [c["label"] for c in data["columns"]] == ["PPO (R1)", "PPO_CCS"]
+    only = json.loads(compare("single-objective"))
+    assert only["env"] == "toy3"

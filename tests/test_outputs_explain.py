@@ -155,12 +155,12 @@ def test_a_better_alternative_note_says_how_the_run_selected(runs, selected_by, 
 def test_no_alternative_names_the_count_cap_on_a_real_run(runs):
     """The issue's case: --max-count 0 used to be blamed on the step."""
     _, ccs, _ = runs
-    data = explain_json(ccs, "--episodes", "2", "--delta-v", "0.01", "--max-count", "0")
+    data = explain_json(ccs, "--episodes", "2", "--delta-v", "0.000001", "--max-count", "0")
     exp = data["explanation"]
     assert exp["alternatives"] == []
     missing = exp["no_alternative"]
     if missing["improving"] == 0:
-        pytest.skip("no toy member improves on the selected one by 0.01")
+        pytest.skip("no toy member improves on the selected one at all")
     assert "max_count" in missing["causes"].values()
     assert "--max-count is 0" in exp["sentences"][1]
     assert "None of the" not in exp["sentences"][1]

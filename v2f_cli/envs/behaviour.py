@@ -46,8 +46,9 @@ class BehaviourSpec(BaseModel):
     distance_unit: str = Field("m", description="Unit of the position key.")
     bands: list[SpeedBand] = Field(description="Speed bands by rising at_least; the first open.")
     terminated_phrase: str = Field(
-        "end early after about {steps} steps",
-        description="Base-form phrase for an episode that terminated before the time limit.",
+        "ended early after about {steps} steps",
+        description="Past-tense phrase for episodes that terminated before the time limit "
+        "('fell after about {steps} steps'); {steps} is their mean length.",
     )
 
     @model_validator(mode="after")
@@ -60,6 +61,14 @@ class BehaviourSpec(BaseModel):
             b <= a for a, b in zip(rising, rising[1:], strict=False)
         ):
             raise ValueError("behaviour.bands after the first need rising at_least values")
+        try:  # a misspelt placeholder fails here, not in the middle of an explanation
+            for b in self.bands:
+                b.phrase.format(speed="1.00", abs_speed="1.00")
+            self.terminated_phrase.format(steps=1)
+        except (KeyError, IndexError, ValueError) as err:
+            raise ValueError(
+                f"behaviour phrases may use {{speed}}, {{abs_speed}} and {{steps}} only: {err}"
+            ) from None
         return self
 
     def band(self, speed: float) -> SpeedBand:

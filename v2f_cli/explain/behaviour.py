@@ -3,11 +3,12 @@
 An evaluation records, per episode, the length, whether it terminated early
 and, where the preset measures it, the forward displacement and mean forward
 speed (:mod:`v2f_cli.envs.behaviour`). :func:`summarize_behaviour` pools the
-episodes; :func:`behaviour_phrase` picks the preset's phrase for the pooled speed
-and adds what ended the episodes. Phrases are base-form verb phrases ("walk
-forward at 1.40 m/s"), so one phrase serves "I plan to ..." and "With it I
-would ...". Nothing here is a fixed description of the env: every phrase is
-chosen by a measured number, and that number is printed beside it.
+episodes; :func:`motion_phrase` picks the preset's phrase for the pooled speed
+and :func:`ending_sentence` says, in its own sentence, how many episodes ended
+early. Motion phrases are base-form verb phrases ("walk forward at 1.40 m/s"),
+so one phrase serves "I plan to ..." and "With it I would ...". Nothing here
+is a fixed description of the env: every phrase is chosen by a measured
+number, and that number is printed beside it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from v2f_cli.envs.behaviour import BehaviourSpec, EpisodeMotion
 
 #: How episodes that terminate early are phrased when the preset says nothing.
-NEUTRAL_TERMINATED = "end early after about {steps} steps"
+NEUTRAL_TERMINATED = "ended early after about {steps} steps"
 
 
 class BehaviourSummary(BaseModel):
@@ -71,57 +72,50 @@ def summarize_behaviour(
 
 
 def about_steps(steps: float) -> int:
-    """A step count as a person says "about": to the nearest 10 from 100 on."""
+    """A step count as a person says "about": to the nearest 10 from 100 steps on."""
     return int(round(steps, -1)) if steps >= 100 else int(round(steps))
 
 
-def _speeds(speed: float) -> dict[str, str]:
-    return {"speed": f"{speed:.2f}", "abs_speed": f"{abs(speed):.2f}"}
-
-
 def motion_phrase(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None:
-    """The speed band's phrase ("walk forward at 1.40 m/s"); None if nothing is measured."""
-    if spec is None or b.speed is None:
+    """The speed band's base-form phrase ("walk forward at 1.40 m/s"); None where no
+    motion is measured (or the speed is not a number)."""
+    if spec is None or b.speed is None or not np.isfinite(b.speed):
         return None
-    return spec.band(b.speed).phrase.format(**_speeds(b.speed))
+    speed = {"speed": f"{b.speed:.2f}", "abs_speed": f"{abs(b.speed):.2f}"}
+    return spec.band(b.speed).phrase.format(**speed)
 
 
-def ending_phrase(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None:
-    """How early endings read ("fall after about 250 steps in 3 of 10 episodes")."""
+def ending_sentence(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None:
+    """How episodes ended early, as its own sentence: "In 1 of 10 evaluation episodes it
+    fell after about 80 steps."; None when none did. Kept out of the plan's verb: a
+    policy does not plan to fall."""
     if b.terminated == 0 or b.terminated_length is None:
         return None
     template = spec.terminated_phrase if spec is not None else NEUTRAL_TERMINATED
-    text = template.format(steps=about_steps(b.terminated_length))
-    if b.terminated < b.episodes:
-        text += f" in {b.terminated} of {b.episodes} episodes"
-    return text
-
-
-def behaviour_phrase(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None:
-    """Motion and ending together, base form; None when there is nothing to say."""
-    parts = [p for p in (motion_phrase(spec, b), ending_phrase(spec, b)) if p]
-    return " and ".join(parts) if parts else None
+    what = template.format(steps=about_steps(b.terminated_length))
+    if b.terminated == b.episodes:
+        where = "In every evaluation episode" if b.episodes > 1 else "In its evaluation episode"
+    else:
+        where = f"In {b.terminated} of {b.episodes} evaluation episodes"
+    return f"{where} it {what}."
 
 
 def measured_numbers(spec: BehaviourSpec | None, b: BehaviourSummary) -> str:
-    """The numbers a phrase was chosen by: "0.02 m/s, 0.40 m over 1000 steps"."""
-    steps = (
-        f"{b.length_mean:.0f} steps" if b.lengths_equal else f"a mean of {b.length_mean:.0f} steps"
-    )
+    """The numbers a phrase was chosen by: "0.02 m/s, 0.40 m forward over 1000 steps"."""
+    over = f"{b.length_mean:.0f} steps"
+    if not b.lengths_equal:
+        over += " on average"
     if spec is None or b.speed is None or b.displacement is None:
-        return f"episodes of {steps}"
+        return f"episodes of {over}"
     phrase = spec.band(b.speed).phrase
     shown = "{speed}" in phrase or "{abs_speed}" in phrase
     speed = "" if shown else f"{b.speed:.2f} {spec.speed_unit}, "
-    return f"{speed}{b.displacement:.2f} {spec.distance_unit} forward over {steps}"
+    way = "forward" if b.displacement >= 0 else "backward"
+    return f"{speed}{abs(b.displacement):.2f} {spec.distance_unit} {way} over {over}"
 
 
 def same_behaviour(spec: BehaviourSpec | None, a: BehaviourSummary, b: BehaviourSummary) -> bool:
-    """Whether two policies get the same phrase apart from its numbers."""
-    if (a.terminated == 0) != (b.terminated == 0) or (a.terminated == a.episodes) != (
-        b.terminated == b.episodes
-    ):
-        return False
+    """Whether two policies get the same motion phrase apart from its numbers."""
     if spec is None or a.speed is None or b.speed is None:
         return True
     return spec.band(a.speed) == spec.band(b.speed)

@@ -41,8 +41,9 @@ from v2f_cli.explain.alternatives import (
 )
 from v2f_cli.explain.behaviour import (
     BehaviourSummary,
-    behaviour_phrase,
+    ending_sentence,
     measured_numbers,
+    motion_phrase,
     same_behaviour,
 )
 from v2f_cli.explain.noise import NOISE_Z, difference_noise
@@ -126,14 +127,18 @@ def _check_decimals(decimals: int) -> None:
 def plan_sentence(
     chosen_id: str, spec: BehaviourSpec | None, behaviour: BehaviourSummary | None
 ) -> str:
-    """ "I plan to <what it was measured doing> (<the numbers>) by carrying out policy X."."""
+    """ "I plan to <what it was measured doing> (<the numbers>) by carrying out policy X.",
+    then how many of its episodes ended early, if any did."""
     if behaviour is None:
         return f"I plan to carry out policy {chosen_id}."
-    phrase = behaviour_phrase(spec, behaviour)
+    phrase = motion_phrase(spec, behaviour)
     numbers = measured_numbers(spec, behaviour)
     if phrase is None:
-        return f"I plan to carry out policy {chosen_id} ({numbers})."
-    return f"I plan to {phrase} ({numbers}) by carrying out policy {chosen_id}."
+        plan = f"I plan to carry out policy {chosen_id} ({numbers})."
+    else:
+        plan = f"I plan to {phrase} ({numbers}) by carrying out policy {chosen_id}."
+    ending = ending_sentence(spec, behaviour)
+    return f"{plan} {ending}" if ending else plan
 
 
 def describe_chosen(
@@ -216,7 +221,8 @@ def describe_alternative(
         value = _with_unit(format_value(alt.values[j], d), objs[j].unit)
         change = format_signed(alt.deltas[j], d)
         if noise is not None and noisy(j):
-            change += f", within the noise of ±{format_value(noise.deltas[j], decimals)}"
+            shown = _shown_decimals(noise.deltas[j], decimals)
+            change += f", within the noise of ±{format_value(noise.deltas[j], shown)}"
         return f"{objs[j].short} to {value} ({change})"
 
     def shorts(js: list[int]) -> str:
@@ -232,12 +238,16 @@ def describe_alternative(
         out.append(what_it_does)
     real_gains = [j for j in improved if not noisy(j)]
     real_losses = [j for j in worsened if not noisy(j)]
+    u_alt, u_mine = float(alt.utility), float(chosen_utility)
+    utility_noisy = noise is not None and noise.utility_within(u_alt - u_mine)
     if worsened:
         out.append(f"However, this would worsen {join_words([moved(j) for j in worsened])}.")
-    elif real_gains:
+    elif real_gains and not utility_noisy:
         out.append("It would worsen no objective, so it dominates my policy.")
     elif improved:
-        out.append("It would worsen no objective, but its gains are within the evaluation noise.")
+        out.append(
+            "It would worsen no objective, but the evaluations cannot tell its gains from noise."
+        )
     if unchanged and (improved or worsened):
         kept = [
             f"{objs[j].short} at {_with_unit(format_value(alt.values[j], decimals), objs[j].unit)}"
@@ -247,16 +257,16 @@ def describe_alternative(
     elif not (improved or worsened):
         out.append("It would leave every objective unchanged.")
 
-    u_alt, u_mine = float(alt.utility), float(chosen_utility)
     d = _pair_decimals(u_alt, u_mine, decimals)
     scores = f"the alternative scores {format_value(u_alt, d)} against my {format_value(u_mine, d)}"
     tol = tolerance(max(abs(u_alt), abs(u_mine)))
     # only changes the evaluations can tell apart make a trade-off worth naming
     trade = real_gains and real_losses
-    if noise is not None and noise.utility_within(u_alt - u_mine):
+    if noise is not None and utility_noisy:
         out.append(
             f"Under my preference {scores}, a gap within the evaluation noise "
-            f"(±{format_value(noise.utility, decimals)}), so these episodes cannot tell "
+            f"(±{format_value(noise.utility, _shown_decimals(noise.utility, decimals))}), so "
+            "these episodes cannot tell "
             "which is better."
         )
     elif u_alt < u_mine - tol:
@@ -411,7 +421,8 @@ def no_alternative_reason(
     if by_value:
         targets = join_words(
             [
-                f"{objs[i].short} ({format_value(first[i])} > {format_value(cap[i])})"
+                f"{objs[i].short} ({format_value(first[i], _pair_decimals(first[i], cap[i], 2))} "
+                f"> {format_value(cap[i], _pair_decimals(first[i], cap[i], 2))})"
                 for i in by_value
             ]
         )
@@ -436,13 +447,20 @@ def _noise(alt_returns, chosen_returns, pref: np.ndarray) -> Noise | None:
 def _what_it_does(
     spec: BehaviourSpec | None, alt: BehaviourSummary | None, chosen: BehaviourSummary | None
 ) -> str | None:
+    """What the alternative was measured doing, in the chosen policy's terms."""
     if alt is None:
         return None
-    phrase = behaviour_phrase(spec, alt)
-    if phrase is None:
-        return None
-    also = " also" if chosen is not None and same_behaviour(spec, alt, chosen) else ""
-    return f"With it I would{also} {phrase} ({measured_numbers(spec, alt)})."
+    parts = []
+    phrase = motion_phrase(spec, alt)
+    if phrase is not None:
+        also = " also" if chosen is not None and same_behaviour(spec, alt, chosen) else ""
+        parts.append(f"With it I would{also} {phrase} ({measured_numbers(spec, alt)}).")
+    ending = ending_sentence(spec, alt)
+    if ending is not None:
+        parts.append(ending)
+    elif chosen is not None and chosen.terminated > 0:
+        parts.append("It ran every evaluation episode to the time limit.")
+    return " ".join(parts) or None
 
 
 def explain(
@@ -502,7 +520,7 @@ def explain(
                     vocab, a, chosen, chosen_utility, decimals, noise=noise, what_it_does=does
                 ),
                 behaviour=behaviours.get(a.id),
-                does=behaviour_phrase(spec, behaviours[a.id]) if a.id in behaviours else None,
+                does=motion_phrase(spec, behaviours[a.id]) if a.id in behaviours else None,
                 noise=noise,
                 within_noise=None
                 if noise is None
@@ -514,6 +532,11 @@ def explain(
         )
     sentences = [describe_chosen(vocab, chosen, chosen_id, decimals, spec, mine)]
     others = np.array([v for v, cid in zip(cands, ids, strict=True) if cid != chosen_id])
+    if len(others) and chosen_id in episode_returns and len(episode_returns[chosen_id]) < 2:
+        sentences.append(
+            "It was evaluated on one episode, so these numbers carry no measure of their "
+            "noise: the differences below may be chance."
+        )
     missing = None
     if len(others) == 0:
         sentences.append(
@@ -532,7 +555,7 @@ def explain(
             values=chosen.tolist(),
             utility=chosen_utility,
             behaviour=mine,
-            does=behaviour_phrase(spec, mine) if mine is not None else None,
+            does=motion_phrase(spec, mine) if mine is not None else None,
         ),
         candidates=len(ids),
         parameters=Parameters(

@@ -93,27 +93,30 @@ def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFol
                 latest[record.label] = (folder, record)
         return [latest[label] for label in sorted(latest)]
 
-    chosen: dict[str, tuple[RunFolder, RunRecord]] = {}
+    explicit: dict[str, tuple[RunFolder, RunRecord]] = {}
+    names: list[str] = []
     for ref in refs:
-        if ref.lower() in GROUP_LABELS:
-            for found in _runs_in_group(ref.lower(), finished, env):
-                chosen[found[1].id] = found
-            continue
-        opened: RunFolder | None
-        try:
-            opened = open_run(ref, runs_dir)
-        except UserError:
-            opened = None
+        opened: RunFolder | None = None
+        if ref.lower() not in GROUP_LABELS:
+            try:
+                opened = open_run(ref, runs_dir)
+            except UserError:
+                opened = None
         if opened is None:
-            for found in _runs_labelled(ref, finished, env):
-                chosen[found[1].id] = found
+            names.append(ref)
             continue
         record = opened.load()
         if record.status != "finished":
             raise UserError(
                 f"run {record.id} is {shown_status(record)}; compare takes finished runs"
             )
-        chosen[record.id] = (opened, record)
+        explicit[record.id] = (opened, record)
+    if env is None and names:
+        named_envs = sorted({r.env for _, r in explicit.values()})
+        env = named_envs[0] if named_envs else _shared_env(names, finished)
+    chosen = dict(explicit)
+    for found in _named_runs(names, finished, env):
+        chosen[found[1].id] = found
     picked = list(chosen.values())
     envs = sorted({r.env for _, r in picked})
     if env is not None and envs != [env]:
@@ -123,6 +126,33 @@ def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFol
         detail = "; ".join(f"{e}: {sum(1 for _, r in picked if r.env == e)} runs" for e in envs)
         raise UserError(f"runs from different envs ({detail}); compare runs of one env")
     return picked
+
+
+def _shared_env(names: list[str], finished: list[tuple[RunFolder, RunRecord]]) -> str:
+    """The env that labels and groups are compared on: one every name has runs on, the
+    one with the latest of them."""
+    shared: set[str] | None = None
+    for name in names:
+        envs = {r.env for _, r in _named_runs([name], finished, None)}
+        shared = envs if shared is None else shared & envs
+    if not shared:
+        raise UserError(f"{', '.join(names)} have no env with runs of each; name one with --env")
+    latest = [r for _, r in _named_runs(names, finished, None) if r.env in shared]
+    return max(latest, key=lambda r: (r.created, r.id)).env
+
+
+def _named_runs(
+    names: list[str], finished: list[tuple[RunFolder, RunRecord]], env: str | None
+) -> list[tuple[RunFolder, RunRecord]]:
+    """The runs that labels and group labels stand for, in the order named, oldest first
+    within each."""
+    runs: list[tuple[RunFolder, RunRecord]] = []
+    for name in names:
+        if name.lower() in GROUP_LABELS:
+            runs += _runs_in_group(name.lower(), finished, env)
+        else:
+            runs += _runs_labelled(name, finished, env)
+    return runs
 
 
 def _runs_labelled(

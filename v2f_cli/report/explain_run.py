@@ -18,16 +18,38 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
+from v2f_cli.config import TrainConfig
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
-from v2f_cli.explain.alternatives import ExplainInputError
+from v2f_cli.explain.alternatives import ExplainInputError, tolerance
+from v2f_cli.explain.noise import difference_noise
 from v2f_cli.explain.templates import explain
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.selection import SELECTION_SEED
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.report.eval_table import behaviour_of
+
+
+def higher_scoring(
+    evaluated: dict[str, Evaluated], chosen: str, preference: np.ndarray
+) -> tuple[list[str], list[str]]:
+    """The policies that score higher than ``chosen`` under the preference: by more than
+    the evaluation noise (or noise unknown), and by less."""
+    mine = np.asarray(evaluated[chosen].result.returns) @ preference
+    better: list[str] = []
+    close: list[str] = []
+    for name, e in evaluated.items():
+        if name == chosen:
+            continue
+        theirs = np.asarray(e.result.returns) @ preference
+        gap = float(theirs.mean() - mine.mean())
+        if gap <= tolerance(max(abs(float(theirs.mean())), abs(float(mine.mean())))):
+            continue
+        noise = difference_noise(theirs, mine)
+        (close if noise is not None and gap < float(noise) else better).append(name)
+    return better, close
 
 
 def selection_note(
@@ -40,7 +62,11 @@ def selection_note(
     here = f"replayed on these {episodes} episodes from seed {seed}, {names} {scores} higher"
     by = record.summary.selected_by
     if by == "eval":
-        n = int(record.config.get("select_episodes", 0))
+        n = int(
+            record.config.get(
+                "select_episodes", TrainConfig.model_fields["select_episodes"].default
+            )
+        )
         recorded = {m.snapshot: m.utility_selection for m in record.summary.ccs}
         shown = [
             f"{name} {recorded[name]:.2f}"
@@ -51,7 +77,8 @@ def selection_note(
         if (n, SELECTION_SEED) == (episodes, seed):
             return (
                 f"The run selected {chosen} on these same {n} episodes from seed {seed}"
-                f"{utilities}; {here}, so its snapshots changed since it was selected."
+                f"{utilities}; {here}, so the replays no longer match the recorded selection "
+                "(the snapshot, v2f or a simulator library changed since)."
             )
         return (
             f"The run selected {chosen} by deterministic replays of {n} other episodes (from "
@@ -62,6 +89,11 @@ def selection_note(
         return (
             f"The run selected {chosen} by the returns its stochastic policy measured during "
             f"training (select_by = training); {here} with deterministic actions."
+        )
+    if by == "final policy":
+        return (
+            f"The run reported its final policy {chosen}: it kept no CCS member to select "
+            f"from; {here}."
         )
     return f"run.json does not record how {chosen} was selected; {here}."
 
@@ -102,8 +134,7 @@ def explanation_data(
         prefer = str(record.config.get("prefer", "env"))
         preference = preference_weights(preset, prefer).tolist()
         notes.append(
-            f"run.json records no preference (the run did not finish its summary); this uses "
-            f"--prefer {prefer} from its config."
+            f"run.json records no preference; this uses --prefer {prefer} from its config."
         )
     values = [evaluated[i].result.mean for i in ids]
     behaviours = {i: behaviour_of(evaluated[i].result) for i in ids}
@@ -124,12 +155,15 @@ def explanation_data(
         )
     except ExplainInputError as err:
         raise UserError(f"cannot explain run {record.id}: {err}") from None
-    better = [
-        i for i, v in zip(ids, values, strict=True)
-        if i != chosen and float(np.dot(preference, v)) > explanation.chosen.utility
-    ]  # fmt: skip
+    better, close = higher_scoring(evaluated, chosen, np.asarray(preference, dtype=float))
     if better:
         notes.append(selection_note(record, chosen, better, episodes, seed))
+    if close:
+        names = ", ".join(close)
+        notes.append(
+            f"On these episodes {names} {'scores' if len(close) == 1 else 'score'} higher than "
+            f"{chosen} by less than the evaluation noise: they cannot be told apart."
+        )
     return {
         "run": record.id,
         "env": record.env,
