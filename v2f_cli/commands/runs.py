@@ -18,6 +18,16 @@ app = typer.Typer(help="List and inspect runs in the registry.", no_args_is_help
 STATUS_STYLE = {"finished": "green", "failed": "red", "interrupted": "yellow"}
 
 
+def steps_done(record: RunRecord) -> str:
+    """Steps trained; for a run that has not finished, out of how many (as of its last
+    checkpoint, which is when run.json's totals are written)."""
+    done = f"{record.totals.steps:,}"
+    total = record.config.get("steps")
+    if record.status == "finished" or not isinstance(total, int):
+        return done
+    return f"{done} / {total:,}"
+
+
 def runs_table(records: list[RunRecord], runs_dir: Path) -> Table:
     table = Table(title=f"Runs in {runs_dir}")
     for col in ("id", "env", "algorithm", "status", "steps", "created"):
@@ -25,9 +35,7 @@ def runs_table(records: list[RunRecord], runs_dir: Path) -> Table:
     for r in records:
         status = shown_status(r)
         style = STATUS_STYLE.get(status, "cyan")
-        table.add_row(
-            r.id, r.env, r.label, f"[{style}]{status}[/]", f"{r.totals.steps:,}", r.created
-        )
+        table.add_row(r.id, r.env, r.label, f"[{style}]{status}[/]", steps_done(r), r.created)
     if not records:
         table.caption = "No runs yet: start one with 'v2f train ant'."
     return table

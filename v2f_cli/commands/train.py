@@ -16,8 +16,8 @@ from v2f_cli.commands.console import stdout_console
 from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.options import RunsDir
 from v2f_cli.config import TrainConfig, build_config, config_toml, load_config_file
-from v2f_cli.errors import EXIT_INTERRUPTED, UserError
-from v2f_cli.registry.runs import open_run, resolve_runs_dir
+from v2f_cli.errors import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
+from v2f_cli.registry.runs import open_run, resolve_runs_dir, training_lock
 
 if TYPE_CHECKING:
     from v2f_cli.learn.trainer import Progress
@@ -86,6 +86,30 @@ def setting_option(flag: str, name: str, help: str | None = None) -> typer.model
         text += f" \\[default: {field.default}]"
     metavar = "[" + "|".join(choices) + "]" if choices else None
     return typer.Option(flag, help=text, metavar=metavar, show_default=False)
+
+
+def train_in(folder, trainer, resumed: bool, out: Console):
+    """Train ``folder``'s run with progress on the console; a failure is one line, exit 1."""
+    from v2f_cli.learn.session import StopFlag, TrainingFailed, run_training
+
+    record = folder.load()
+    out.print(f"run [bold]{record.id}[/] ({record.label} on {record.env})")
+    out.print(f"folder {folder.path}")
+    names = trainer.preset.vocabulary.shorts
+    err = Console(file=sys.stderr)
+    stop = StopFlag(lambda: err.print("stopping after this iteration (Ctrl-C again: now)"))
+    try:
+        if out.is_terminal:
+            with Live(console=out, refresh_per_second=4, transient=True) as live:
+                return run_training(
+                    folder, trainer, lambda p: live.update(progress_table(p, names)), stop, resumed
+                )
+        return run_training(
+            folder, trainer, lambda p: print(progress_line(p), flush=True), stop, resumed
+        )
+    except TrainingFailed as failure:
+        print(f"error: {failure}", file=sys.stderr)
+        raise typer.Exit(EXIT_FAILURE) from None
 
 
 @user_errors
@@ -158,34 +182,17 @@ def train(
             sys.stdout.write(config_toml(cfg))
             return
     # Training needs torch and the simulators: they load from here on, not at start-up.
-    from v2f_cli.learn.session import StopFlag, TrainingFailed, reopen_run, run_training, start_run
+    from v2f_cli.learn.session import reopen_run, start_run
 
     if resume is not None:
         folder = open_run(resume, root)
-        trainer = reopen_run(folder)
-        resumed = True
-    elif cfg is not None:
+        with training_lock(folder):  # the status is read under the lock: one resume wins
+            result = train_in(folder, reopen_run(folder), True, out)
+    else:
+        assert cfg is not None
         folder, trainer = start_run(cfg, root)
-        resumed = False
-    record = folder.load()
-    out.print(f"run [bold]{record.id}[/] ({record.label} on {record.env})")
-    out.print(f"folder {folder.path}")
-    names = trainer.preset.vocabulary.shorts
-    err = Console(file=sys.stderr)
-    stop = StopFlag(lambda: err.print("stopping after this iteration (Ctrl-C again: now)"))
-    try:
-        if out.is_terminal:
-            with Live(console=out, refresh_per_second=4, transient=True) as live:
-                result = run_training(
-                    folder, trainer, lambda p: live.update(progress_table(p, names)), stop, resumed
-                )
-        else:
-            result = run_training(
-                folder, trainer, lambda p: print(progress_line(p), flush=True), stop, resumed
-            )
-    except TrainingFailed as failure:
-        print(f"error: {failure}", file=sys.stderr)
-        raise typer.Exit(1) from None
+        with training_lock(folder):
+            result = train_in(folder, trainer, False, out)
     record = folder.load()
     out.print(summary_table(record, folder.path))
     if result.status == "interrupted":

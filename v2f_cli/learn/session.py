@@ -2,11 +2,15 @@
 
 The run's status in run.json always says what happened: ``finished``,
 ``failed`` (with the message; the last good checkpoint stays), or
-``interrupted`` (Ctrl-C / SIGTERM: a checkpoint is saved first).
+``interrupted`` (Ctrl-C / SIGTERM: a checkpoint is saved first). A file that
+cannot be written (a full disk, an I/O error) fails the run with one message
+that names the file, the cause and the fix; ``v2f train --resume`` continues it
+once the cause is gone.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import warnings
@@ -18,7 +22,7 @@ from v2f_cli.config import TrainConfig
 from v2f_cli.envs.engine import resolve_engine
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset, get_preset
-from v2f_cli.errors import UserError
+from v2f_cli.errors import StorageError, UserError
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
@@ -26,6 +30,7 @@ from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
 from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.run_record import RunSummary, Status
 from v2f_cli.registry.runs import RunFolder, create_run, shown_status
+from v2f_cli.registry.storage import remove_quietly
 
 
 class StopFlag:
@@ -141,14 +146,34 @@ def _keep_log_until(folder: RunFolder, step: int) -> RunLogWriter:
     (later ones are redone) and every evaluation, then continue writing in the same file."""
     old = folder.log_path
     tmp = old.with_suffix(".mcap.resume")
-    writer = RunLogWriter(tmp)
-    if old.exists():
-        writer.copy_from(old, keep=lambda topic, s: s <= step or topic == TOPIC_EVAL)
-    writer.flush()
-    old.unlink(missing_ok=True)
-    tmp.rename(old)
+    try:
+        writer = RunLogWriter(tmp)
+    except StorageError:
+        remove_quietly(tmp)
+        raise
+    try:
+        if old.exists():
+            writer.copy_from(old, keep=lambda topic, s: s <= step or topic == TOPIC_EVAL)
+        writer.flush()
+        os.replace(tmp, old)  # the old log stays whole until the new one holds its records
+    except OSError as err:
+        writer.abort()
+        remove_quietly(tmp)
+        raise StorageError(old, err) from None
+    except BaseException:
+        writer.abort()
+        remove_quietly(tmp)
+        raise
     writer.path = old
     return writer
+
+
+def storage_failure(err: StorageError, folder: RunFolder) -> str:
+    """The one line a failed write gives: the file, the cause, the fix, how to go on."""
+    return (
+        f"{err}; {err.fix}, then continue with: v2f train --resume {folder.path} "
+        "(the last good checkpoint is kept)"
+    )
 
 
 def run_training(
@@ -159,23 +184,39 @@ def run_training(
     resumed: bool = False,
 ) -> TrainResult:
     """Train to the end or to a stop; the run record tells the outcome either way."""
-    folder.update(status="running", error=None, pid=os.getpid())
-    log = _keep_log_until(folder, trainer.step) if resumed else RunLogWriter(folder.log_path)
+    try:
+        folder.update(status="running", error=None, pid=os.getpid())
+        log = _keep_log_until(folder, trainer.step) if resumed else RunLogWriter(folder.log_path)
+    except StorageError as err:
+        trainer.close()
+        message = storage_failure(err, folder)
+        _record_quietly(folder, trainer, "failed", message)
+        raise TrainingFailed(message) from None
     try:
         with stop_signals(stop):
             result = trainer.run(log, on_progress, stop)
+        _close_and_record(folder, log, trainer, result.status, None, result.summary)
+        return result
+    except StorageError as err:
+        message = storage_failure(err, folder)
+        _close_and_record(folder, log, trainer, "failed", message, quiet=True)
+        raise TrainingFailed(message) from None
     except NonFiniteError as err:
         message = f"training diverged: {err} is not finite (last good checkpoint kept)"
-        _close_and_record(folder, log, trainer, "failed", message)
+        _close_and_record(folder, log, trainer, "failed", message, quiet=True)
         raise TrainingFailed(message) from None
     except KeyboardInterrupt:
-        _close_and_record(folder, log, trainer, "interrupted", None)
+        try:
+            _close_and_record(folder, log, trainer, "interrupted", None)
+        except StorageError as err:
+            message = storage_failure(err, folder)
+            _close_and_record(folder, log, trainer, "failed", message, quiet=True)
+            raise TrainingFailed(message) from None
         return TrainResult("interrupted")
     except BaseException as err:
-        _close_and_record(folder, log, trainer, "failed", f"{type(err).__name__}: {err}")
+        message = f"{type(err).__name__}: {err}"
+        _close_and_record(folder, log, trainer, "failed", message, quiet=True)
         raise
-    _close_and_record(folder, log, trainer, result.status, None, result.summary)
-    return result
 
 
 class TrainingFailed(Exception):
@@ -189,9 +230,30 @@ def _close_and_record(
     status: Status,
     error: str | None,
     summary: RunSummary | None = None,
+    *,
+    quiet: bool = False,
 ) -> None:
+    """Close the envs and the log and write the outcome to run.json. ``quiet`` (the run
+    failed already): a write that fails too is let go, so the first cause is reported."""
     trainer.close()
-    log.close()
+    try:
+        log.close()
+    except StorageError:
+        if not quiet:
+            raise
+    if quiet:
+        _record_quietly(folder, trainer, status, error, summary)
+    else:
+        _record(folder, trainer, status, error, summary)
+
+
+def _record(
+    folder: RunFolder,
+    trainer: Trainer,
+    status: Status,
+    error: str | None,
+    summary: RunSummary | None = None,
+) -> None:
     record = folder.load()
     record.status = status
     record.error = error
@@ -203,3 +265,15 @@ def _close_and_record(
     if summary is not None:
         record.summary = summary
     folder.save(record)
+
+
+def _record_quietly(
+    folder: RunFolder,
+    trainer: Trainer,
+    status: Status,
+    error: str | None,
+    summary: RunSummary | None = None,
+) -> None:
+    # run.json cannot be written (or read) either: it keeps its last good state
+    with contextlib.suppress(StorageError, UserError):
+        _record(folder, trainer, status, error, summary)

@@ -38,7 +38,7 @@ from v2f_cli.learn.selection import best_member, rank_members
 from v2f_cli.learn.snapshots import save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
-from v2f_cli.registry.run_record import RunSummary, Status
+from v2f_cli.registry.run_record import RunSummary, Status, Totals, now_iso
 from v2f_cli.registry.runs import RunFolder
 
 #: Scales below this share of the largest one are raised to it (an objective that
@@ -392,6 +392,21 @@ class Trainer:
             "policy_source": self.policy_source,
         }
         save_checkpoint(self.folder.last_checkpoint, tensors, meta)
+        self.record_progress()
+
+    def record_progress(self) -> None:
+        """run.json's totals as of the checkpoint just written (atomically), so `v2f runs
+        list` shows how far a running, killed or failed run got."""
+        if not self.folder.record_path.is_file():
+            return
+        record = self.folder.load()
+        record.totals = Totals(
+            steps=self.step,
+            iterations=self.iteration,
+            episodes=self.episodes,
+            checkpoint_at=now_iso(),
+        )
+        self.folder.save(record)
 
     def restore(self) -> None:
         tensors, meta = load_checkpoint(self.folder.last_checkpoint)

@@ -8,22 +8,24 @@ float repr round-trips.
 
 from __future__ import annotations
 
+import io
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from v2f_cli.errors import UserError
+from v2f_cli.registry.storage import write_atomic
 
 
 def save_checkpoint(path: Path, tensors: dict[str, Any], meta: dict[str, Any]) -> None:
-    """Write to a temporary file and rename over the old one: a crash keeps the last good one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({"tensors": tensors, "meta": json.dumps(meta)}, tmp)
-    os.replace(tmp, path)
+    """Serialise in memory, then replace the file atomically: a crash or a failed write
+    keeps the last good one. (torch.save straight to a file reports a full disk as
+    its own RuntimeError, without the errno; a plain write reports it as it is.)"""
+    buffer = io.BytesIO()
+    torch.save({"tensors": tensors, "meta": json.dumps(meta)}, buffer)
+    write_atomic(path, buffer.getvalue())
 
 
 def load_checkpoint(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -20,7 +20,6 @@ logging each new evaluation to ``/eval``, is :func:`v2f_cli.learn.evaluate.evalu
 from __future__ import annotations
 
 import hashlib
-import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ from v2f_cli.envs.behaviour import EpisodeMotion
 from v2f_cli.errors import UserError
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
+from v2f_cli.registry.storage import write_atomic
 
 EVAL_DIR = "eval"
 SNAPSHOT_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
@@ -145,13 +145,6 @@ def load_cached(folder: RunFolder, policy: str, episodes: int, seed: int) -> Eva
     if result.snapshot_sha256 != sha256_of(folder.policies / f"{policy}.pt"):
         return None
     return result
-
-
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def store(folder: RunFolder, result: EvalResult) -> Path:

@@ -30,6 +30,7 @@ import json
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,8 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from pydantic import BaseModel
 
-from v2f_cli.errors import UserError
+from v2f_cli.errors import StorageError, UserError
+from v2f_cli.registry.storage import remove_quietly
 
 
 class Record(BaseModel):
@@ -72,20 +74,32 @@ class RunLogWriter:
         profile: str = "v2f",
     ):
         self.path = Path(path)
-        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(
-            self._file,
-            chunk_size=chunk_size,
-            compression=CompressionType.ZSTD,
-            use_chunking=self.chunked,
-        )
-        self._writer.start(profile=profile, library="v2f")
+        self._failed = False
+        self._closed = False
+        with self._storage():
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            self._writer = Writer(
+                self._file,
+                chunk_size=chunk_size,
+                compression=CompressionType.ZSTD,
+                use_chunking=self.chunked,
+            )
+            self._writer.start(profile=profile, library="v2f")
         # topic -> (channel id, the model, or the schema name of a copied channel)
         self._channels: dict[str, tuple[int, type[BaseModel] | str]] = {}
         self._flush_seconds = flush_seconds
         self._last_flush = time.monotonic()
         self._sequence = 0
-        self._closed = False
+
+    @contextmanager
+    def _storage(self):
+        """A failed write (full disk, I/O error, size limit) becomes a StorageError that
+        names the log; the file keeps every record written before it."""
+        try:
+            yield
+        except OSError as err:
+            self._failed = True
+            raise StorageError(self.path, err) from None
 
     def write(self, topic: str, record: Record, *, log_time: int | None = None) -> None:
         if self._closed:
@@ -93,13 +107,14 @@ class RunLogWriter:
         channel_id = self._channel_for(topic, type(record))
         now = time.time_ns() if log_time is None else log_time
         self._sequence += 1
-        self._writer.add_message(
-            channel_id,
-            log_time=now,
-            publish_time=now,
-            data=record.model_dump_json().encode(),
-            sequence=self._sequence,
-        )
+        with self._storage():
+            self._writer.add_message(
+                channel_id,
+                log_time=now,
+                publish_time=now,
+                data=record.model_dump_json().encode(),
+                sequence=self._sequence,
+            )
         if time.monotonic() - self._last_flush >= self._flush_seconds:
             self.flush()
 
@@ -116,14 +131,15 @@ class RunLogWriter:
                     f"topic {topic} carries {known_model.__name__}, not {model.__name__}"
                 )
             return channel_id
-        schema_id = self._writer.register_schema(
-            name=model.__name__,
-            encoding="jsonschema",
-            data=json.dumps(model.model_json_schema()).encode(),
-        )
-        channel_id = self._writer.register_channel(
-            topic=topic, message_encoding="json", schema_id=schema_id
-        )
+        with self._storage():
+            schema_id = self._writer.register_schema(
+                name=model.__name__,
+                encoding="jsonschema",
+                data=json.dumps(model.model_json_schema()).encode(),
+            )
+            channel_id = self._writer.register_channel(
+                topic=topic, message_encoding="json", schema_id=schema_id
+            )
         self._channels[topic] = (channel_id, model)
         return channel_id
 
@@ -132,11 +148,16 @@ class RunLogWriter:
         log up to its cut); with ``keep(topic, step)``, only the messages it accepts.
         Later typed writes to a copied topic reuse its channel when the model's name
         matches the copied schema's."""
+        with self._storage():
+            self._copy_records(Path(path), keep)
+        self.flush()
+
+    def _copy_records(self, path: Path, keep: Callable[[str, int], bool] | None) -> None:
         topics: dict[int, str] = {}
         schema_ids: dict[int, int] = {}
         schema_names: dict[int, str] = {}
         channel_ids: dict[int, int] = {}
-        for record in _raw_records(Path(path)):
+        for record in _raw_records(path):
             if isinstance(record, Schema):
                 schema_ids[record.id] = self._writer.register_schema(
                     name=record.name, encoding=record.encoding, data=record.data
@@ -168,25 +189,40 @@ class RunLogWriter:
                     data=record.data,
                     sequence=self._sequence,
                 )
-        self.flush()
 
     def flush(self) -> None:
         """End the open chunk and push it to the OS, so a kill cannot lose it."""
-        if self._closed:
+        if self._closed or self._failed:
             return
-        if self.chunked:
-            self._writer.flush()  # writes the chunk in progress, then flushes the file
-        else:
-            self._file.flush()  # unchunked: records are in the file's buffer already
+        with self._storage():
+            if self.chunked:
+                self._writer.flush()  # writes the chunk in progress, then flushes the file
+            else:
+                self._file.flush()  # unchunked: records are in the file's buffer already
         self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        """Write the summary and index (idempotent)."""
+        """Write the summary and index (idempotent). After a failed write the file is
+        only closed: it keeps what was written, as a killed writer's log does."""
         if self._closed:
             return
         self._closed = True
-        self._writer.finish()
-        self._file.close()
+        try:
+            if not self._failed:
+                with self._storage():
+                    self._writer.finish()
+                    self._file.close()
+        finally:
+            self._close_file_quietly()
+
+    def abort(self) -> None:
+        """Close without writing anything more (for a file about to be thrown away)."""
+        self._closed = True
+        self._close_file_quietly()
+
+    def _close_file_quietly(self) -> None:
+        with suppress(OSError):
+            self._file.close()
 
     def __enter__(self) -> RunLogWriter:
         return self
@@ -253,17 +289,25 @@ def append_to_log(path: str | Path, records: Iterable[tuple[str, Record]]) -> No
         raise UserError(f"no run log at {path}")
     tmp = path.with_name(path.name + ".append")
     with _locked(path.with_name(path.name + ".lock")):
-        writer = RunLogWriter(tmp)
+        try:
+            writer = RunLogWriter(tmp)
+        except StorageError:
+            remove_quietly(tmp)
+            raise
         try:
             writer.copy_from(path)
             for topic, record in records:
                 writer.write(topic, record)
-        except BaseException:
             writer.close()
-            tmp.unlink(missing_ok=True)
+            os.replace(tmp, path)
+        except OSError as err:  # the rename
+            writer.abort()
+            remove_quietly(tmp)
+            raise StorageError(path, err) from None
+        except BaseException:
+            writer.abort()
+            remove_quietly(tmp)
             raise
-        writer.close()
-        os.replace(tmp, path)
 
 
 class _locked:
@@ -275,7 +319,10 @@ class _locked:
     def __enter__(self) -> None:
         import fcntl
 
-        self._file = open(self.path, "a")  # noqa: SIM115 - closed in __exit__
+        try:
+            self._file = open(self.path, "a")  # noqa: SIM115 - closed in __exit__
+        except OSError as err:
+            raise StorageError(self.path, err) from None
         fcntl.flock(self._file, fcntl.LOCK_EX)
 
     def __exit__(self, *exc) -> None:

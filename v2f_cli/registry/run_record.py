@@ -31,9 +31,12 @@ def collect_versions() -> dict[str, str]:
 
 
 class Totals(BaseModel):
+    """How far training got: written at every checkpoint and at the end."""
+
     steps: int = 0
     iterations: int = 0
     episodes: int = 0
+    checkpoint_at: str | None = Field(None, description="When the last checkpoint was written.")
 
 
 class CcsPolicy(BaseModel):

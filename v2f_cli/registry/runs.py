@@ -15,16 +15,20 @@ import os
 import secrets
 import socket
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 
 from pydantic import ValidationError
 
-from v2f_cli.errors import UserError
+from v2f_cli.errors import StorageError, UserError
 from v2f_cli.registry.run_record import RunRecord, now_iso
+from v2f_cli.registry.storage import write_atomic
 
 RUN_FILE = "run.json"
 LOG_FILE = "log.mcap"
+TRAIN_LOCK = ".train.lock"
 ENV_RUNS_DIR = "V2F_RUNS_DIR"
 
 
@@ -80,9 +84,7 @@ class RunFolder:
     def save(self, record: RunRecord) -> None:
         """Write run.json atomically, so a crash never leaves half a record."""
         record.updated = now_iso()
-        tmp = self.record_path.with_suffix(".json.tmp")
-        tmp.write_text(record.model_dump_json(indent=2) + "\n")
-        os.replace(tmp, self.record_path)
+        write_atomic(self.record_path, record.model_dump_json(indent=2) + "\n")
 
     def update(self, **changes) -> RunRecord:
         record = self.load()
@@ -90,6 +92,34 @@ class RunFolder:
             setattr(record, key, value)
         self.save(record)
         return record
+
+
+@contextmanager
+def training_lock(folder: RunFolder) -> Iterator[None]:
+    """Hold the run's training lock for the block: one `v2f train` per run at a time.
+
+    An advisory ``flock`` on ``runs/<id>/.train.lock``: the operating system drops it
+    when the holder exits, however it exits, so a killed run never leaves it held.
+    A second holder is refused at once, in one line.
+    """
+    import fcntl
+
+    path = folder.path / TRAIN_LOCK
+    try:
+        handle = open(path, "a")  # noqa: SIM115 - closed in the finally below
+    except OSError as err:
+        raise StorageError(path, err) from None
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise UserError(
+                f"run {folder.path.name} is being trained by another v2f process; wait for it "
+                "to end (or stop it), then resume"
+            ) from None
+        yield
+    finally:
+        handle.close()
 
 
 def _writable_runs_dir(runs_dir: Path) -> Path:
