@@ -257,9 +257,10 @@ def _record(
     record = folder.load()
     record.status = status
     record.error = error
-    record.totals.steps = trainer.step
-    record.totals.iterations = trainer.iteration
-    record.totals.episodes = trainer.episodes
+    if status != "failed":  # a failed run goes on from its last checkpoint's totals
+        record.totals.steps = trainer.step
+        record.totals.iterations = trainer.iteration
+        record.totals.episodes = trainer.episodes
     if trainer.scales is not None:
         record.objective_scales = [float(x) for x in trainer.scales]
     if summary is not None:

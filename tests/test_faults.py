@@ -1,0 +1,277 @@
+"""Faults leave every run recoverable: a full disk at each file kind, kills, many readers.
+
+A full disk is simulated in a subprocess by ``fault_inject.py``: the n-th file
+opened for writing whose path holds a pattern fails with ENOSPC once it has
+taken a given number of bytes. Each case checks what a failure must give (one
+line on stderr, exit 1, the run marked failed, no temporary file, the last
+checkpoint intact) and that ``v2f train --resume`` then completes the run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from v2f_cli.learn.records import TOPIC_CCS, TOPIC_EVAL, TOPIC_IORM
+from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.registry.mcap_log import read_log
+
+HERE = Path(__file__).parent
+SETTINGS = {"num_envs": 4, "num_steps": 64, "steps": 2048, "checkpoint_every": 1}
+ENV = dict(os.environ, PYTHONPATH=str(HERE.parent), COLUMNS="200")
+
+
+def v2f(*args: str, fault: tuple[str, int, int] | None = None, timeout: float = 300):
+    if fault is None:
+        cmd = [sys.executable, "-m", "v2f_cli", *args]
+    else:
+        cmd = [sys.executable, str(HERE / "fault_inject.py"), *map(str, fault), *args]
+    return subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=timeout)
+
+
+def settings_file(tmp_path: Path, **changes) -> Path:
+    path = tmp_path / "settings.json"
+    path.write_text(json.dumps(SETTINGS | changes))
+    return path
+
+
+def only_run(runs: Path) -> Path:
+    (run,) = [p for p in runs.iterdir() if (p / "run.json").is_file()]
+    return run
+
+
+def leftovers(run: Path) -> list[str]:
+    """Temporary files a failed write must not leave."""
+    names = [p.relative_to(run).as_posix() for p in run.rglob("*") if p.is_file()]
+    return [n for n in names if n.endswith((".tmp", ".resume", ".append"))]
+
+
+def one_failure_line(result, what: str) -> str:
+    assert result.returncode == 1, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    line = lines[0]
+    assert line.startswith("error: cannot write") and what in line, line
+    assert "No space left on device" in line and "free some space" in line
+    return line
+
+
+def assert_complete(run: Path) -> dict:
+    """A finished run: readable log, CCS summary, every snapshot it names, a selection."""
+    record = json.loads((run / "run.json").read_text())
+    assert record["status"] == "finished", record["error"]
+    summary = record["summary"]
+    assert summary["selected"] and summary["ccs"]
+    for name in [m["snapshot"] for m in summary["ccs"]] + [summary["selected"]]:
+        assert (run / "policies" / f"{name}.pt").is_file(), name
+    messages = list(read_log(run / "log.mcap"))
+    assert any(m.topic == TOPIC_CCS for m in messages)
+    return record
+
+
+@pytest.mark.parametrize(
+    ("pattern", "nth", "room", "what"),
+    [
+        ("log.mcap", 1, 4000, "log.mcap"),
+        ("last.pt", 3, 0, "checkpoints/last.pt"),
+        ("policies", 2, 0, "policies/"),
+        ("run.json", 4, 0, "run.json"),
+    ],
+    ids=["log", "checkpoint", "snapshot", "run.json"],
+)
+def test_a_full_disk_fails_the_run_in_one_line_and_resume_completes_it(
+    tmp_path, pattern, nth, room, what
+):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path)
+    failed = v2f("train", "toy", "--config", str(cfg), "--runs-dir", str(runs),
+                 fault=(pattern, nth, room))  # fmt: skip
+    line = one_failure_line(failed, what)
+    run = only_run(runs)
+    assert f"v2f train --resume {run}" in line
+    record = json.loads((run / "run.json").read_text())
+    assert record["status"] == "failed" and record["error"] in line
+    assert leftovers(run) == []
+    if (run / "checkpoints" / "last.pt").is_file():
+        _, meta = load_checkpoint(run / "checkpoints" / "last.pt")  # the last good one
+        # run.json holds the totals of the last checkpoint it could be written after
+        assert meta["iteration"] >= record["totals"]["iterations"] > 0
+        if pattern != "run.json":
+            assert meta["iteration"] == record["totals"]["iterations"]
+    resumed = v2f("train", "--resume", str(run))
+    assert resumed.returncode == 0, resumed.stderr
+    assert_complete(run)
+
+
+def test_a_full_disk_at_the_first_write_says_so_in_one_line(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path)
+    failed = v2f("train", "toy", "--config", str(cfg), "--runs-dir", str(runs),
+                 fault=("run.json", 1, 0))  # fmt: skip
+    one_failure_line(failed, "run.json")
+
+
+def test_a_full_disk_while_evaluating_keeps_the_cache_and_the_log_whole(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path)
+    assert v2f("train", "toy", "--config", str(cfg), "--runs-dir", str(runs)).returncode == 0
+    run = only_run(runs)
+    before = [m for m in read_log(run / "log.mcap") if m.topic == TOPIC_EVAL]
+    failed = v2f("eval", str(run), "--all", "--episodes", "2", fault=("/eval/", 2, 0))
+    line = one_failure_line(failed, "/eval/")
+    assert "run the command again" in line
+    assert leftovers(run) == []
+    stored = list((run / "eval").glob("*.json"))
+    for path in stored:
+        json.loads(path.read_text())  # every cache file parses
+    after = [m for m in read_log(run / "log.mcap") if m.topic == TOPIC_EVAL]
+    assert len(stored) == 1  # the first evaluation was stored, the second hit the full disk
+    assert len(after) - len(before) == len(stored)  # logged: exactly what was stored
+    again = v2f("eval", str(run), "--all", "--episodes", "2", "--format", "json")
+    assert again.returncode == 0, again.stderr
+
+
+def test_progress_is_in_run_json_while_training(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path, steps=200_000)
+    cmd = [sys.executable, "-m", "v2f_cli", "train", "toy", "--config", str(cfg),
+           "--runs-dir", str(runs)]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if line.startswith("iter 4/"):
+                break
+        time.sleep(0.5)
+        record = json.loads((only_run(runs) / "run.json").read_text())
+        assert record["totals"]["iterations"] >= 3 and record["totals"]["steps"] >= 3 * 256
+        assert record["totals"]["checkpoint_at"]
+        listing = v2f("runs", "list", "--runs-dir", str(runs))
+        assert f"{record['totals']['steps']:,} / 200,000" in listing.stdout or " / 200,000" in (
+            listing.stdout
+        )
+    finally:
+        proc.kill()
+        proc.communicate(timeout=60)
+
+
+def messages(run: Path, topics: set[str]) -> list[tuple[str, str]]:
+    """The run's training messages, without wall-clock fields (they differ run to run)."""
+    out = []
+    for m in read_log(run / "log.mcap"):
+        if m.topic not in topics:
+            continue
+        data = dict(m.data)
+        for key in ("steps_per_second", "wall_seconds"):
+            data.pop(key, None)
+        out.append((m.topic, json.dumps(data, sort_keys=True)))
+    return out
+
+
+KILL_RUNS = {  # 16 iterations each; the sync engine, so resumes are exact
+    "toy": {"steps": 4096},
+    "ant": {
+        "engine": "sync",
+        "num_envs": 2,
+        "num_steps": 64,
+        "steps": 2048,
+        "select_episodes": 1,
+    },  # fmt: skip
+}
+
+
+@pytest.mark.parametrize("env", list(KILL_RUNS))
+def test_killed_at_random_moments_and_resumed_it_ends_as_an_uninterrupted_run(tmp_path, env):
+    """SIGKILL a little after random iterations (during the update, the checkpoint, the
+    snapshot or the log writes that follow), and once after the last iteration (during
+    the selection replays and run.json's summary), resuming each time."""
+    cfg = settings_file(tmp_path, **KILL_RUNS[env])
+    whole_runs, cut_runs = tmp_path / "whole", tmp_path / "cut"
+    assert v2f("train", env, "--config", str(cfg), "--runs-dir", str(whole_runs)).returncode == 0
+    whole = only_run(whole_runs)
+    rng = random.Random(0)
+    targets = [*sorted(rng.sample(range(2, 16), 3)), 16]
+    cmd = [sys.executable, "-m", "v2f_cli", "train", env, "--config", str(cfg),
+           "--runs-dir", str(cut_runs)]  # fmt: skip
+    for target in targets:
+        proc = subprocess.Popen(
+            cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if line.startswith(f"iter {target}/"):
+                time.sleep(rng.uniform(0.0, 0.3))
+                break
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=60)
+        cmd = [sys.executable, "-m", "v2f_cli", "train", "--resume", str(only_run(cut_runs))]
+    cut = only_run(cut_runs)
+    if json.loads((cut / "run.json").read_text())["status"] != "finished":
+        finished = v2f("train", "--resume", str(cut))
+        assert finished.returncode == 0, finished.stderr
+    assert_complete(cut)
+    topics = {"/train/update", TOPIC_IORM, TOPIC_CCS}
+    assert messages(cut, topics) == messages(whole, topics)
+
+
+def test_four_concurrent_evaluations_lose_no_record(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path)
+    assert v2f("train", "toy", "--config", str(cfg), "--runs-dir", str(runs)).returncode == 0
+    run = only_run(runs)
+    before = sum(1 for m in read_log(run / "log.mcap") if m.topic == TOPIC_EVAL)
+    with ThreadPoolExecutor(4) as pool:
+        done = list(pool.map(
+            lambda _: v2f("eval", str(run), "--all", "--episodes", "3", "--format", "json"),
+            range(4),
+        ))  # fmt: skip
+    made = 0
+    for result in done:
+        assert result.returncode == 0, result.stderr
+        made += sum(1 for r in json.loads(result.stdout)["results"] if not r["cached"])
+    after = sum(1 for m in read_log(run / "log.mcap") if m.topic == TOPIC_EVAL)
+    assert after - before == made >= 1
+    for path in (run / "eval").glob("*.json"):
+        json.loads(path.read_text())
+    assert leftovers(run) == []
+
+
+def test_two_resumes_at_once_one_wins_the_other_refuses_in_one_line(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path, steps=200_000)
+    cmd = [sys.executable, "-m", "v2f_cli", "train", "toy", "--config", str(cfg),
+           "--runs-dir", str(runs)]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith("iter 2/"):
+            break
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    run = only_run(runs)
+    resume = [sys.executable, "-m", "v2f_cli", "train", "--resume", str(run)]
+    first = subprocess.Popen(
+        resume, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert first.stdout is not None
+        for line in first.stdout:
+            if line.startswith("iter "):
+                break  # the first resume holds the run
+        second = v2f("train", "--resume", str(run))
+        assert second.returncode == 2
+        (line,) = second.stderr.strip().splitlines()
+        assert line.startswith("error: ") and "another v2f process" in line
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=60)
+    assert json.loads((run / "run.json").read_text())["status"] == "interrupted"
