@@ -38,6 +38,21 @@ def v2f(*args: str, fault: tuple[str, int, int] | None = None, timeout: float = 
     return subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=timeout)
 
 
+def train_command(env: str, cfg: Path, runs: Path) -> list[str]:
+    return [sys.executable, "-m", "v2f_cli", "train", env, "--config", str(cfg),
+            "--runs-dir", str(runs)]  # fmt: skip
+
+
+def start_until(cmd: list[str], prefix: str) -> subprocess.Popen:
+    """Start ``cmd`` and read its output up to the first line starting with ``prefix``."""
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith(prefix):
+            break
+    return proc
+
+
 def settings_file(tmp_path: Path, **changes) -> Path:
     path = tmp_path / "settings.json"
     path.write_text(json.dumps(SETTINGS | changes))
@@ -83,10 +98,11 @@ def assert_complete(run: Path) -> dict:
     [
         ("log.mcap", 1, 4000, "log.mcap"),
         ("last.pt", 3, 0, "checkpoints/last.pt"),
+        ("last.pt", 1, 0, "checkpoints/last.pt"),
         ("policies", 2, 0, "policies/"),
         ("run.json", 4, 0, "run.json"),
     ],
-    ids=["log", "checkpoint", "snapshot", "run.json"],
+    ids=["log", "checkpoint", "first-checkpoint", "snapshot", "run.json"],
 )
 def test_a_full_disk_fails_the_run_in_one_line_and_resume_completes_it(
     tmp_path, pattern, nth, room, what
@@ -101,7 +117,10 @@ def test_a_full_disk_fails_the_run_in_one_line_and_resume_completes_it(
     record = json.loads((run / "run.json").read_text())
     assert record["status"] == "failed" and record["error"] in line
     assert leftovers(run) == []
-    if (run / "checkpoints" / "last.pt").is_file():
+    if not (run / "checkpoints" / "last.pt").is_file():
+        assert "no checkpoint was written yet, so it starts over" in line
+    else:
+        assert "the last good checkpoint is kept" in line
         _, meta = load_checkpoint(run / "checkpoints" / "last.pt")  # the last good one
         # run.json holds the totals of the last checkpoint it could be written after
         assert meta["iteration"] >= record["totals"]["iterations"] > 0
@@ -110,6 +129,48 @@ def test_a_full_disk_fails_the_run_in_one_line_and_resume_completes_it(
     resumed = v2f("train", "--resume", str(run))
     assert resumed.returncode == 0, resumed.stderr
     assert_complete(run)
+
+
+def test_a_file_size_limit_fails_in_one_line_and_resume_completes(tmp_path):
+    """EFBIG from RLIMIT_FSIZE, a real limit of the OS: Ant's checkpoint is ~190 kB."""
+    import resource
+
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path, **KILL_RUNS["ant"])
+    cmd = train_command("ant", cfg, runs)
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, 150_000))
+
+    failed = subprocess.run(
+        cmd, env=ENV, capture_output=True, text=True, timeout=300, preexec_fn=limit
+    )
+    assert failed.returncode == 1, failed.stderr
+    (line,) = failed.stderr.strip().splitlines()
+    assert "cannot write" in line and "File too large" in line and "ulimit -f" in line
+    run = only_run(runs)
+    assert leftovers(run) == []
+    assert json.loads((run / "run.json").read_text())["status"] == "failed"
+    resumed = v2f("train", "--resume", str(run))
+    assert resumed.returncode == 0, resumed.stderr
+    assert_complete(run)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes whatever the permissions say")
+def test_a_permission_taken_away_while_running_fails_in_one_line(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path, steps=200_000)
+    proc = start_until(train_command("toy", cfg, runs), "iter 2/")
+    run = only_run(runs)
+    (run / "checkpoints").chmod(0o500)
+    try:
+        _, err = proc.communicate(timeout=120)
+    finally:
+        (run / "checkpoints").chmod(0o700)
+    assert proc.returncode == 1
+    (line,) = err.strip().splitlines()
+    assert "checkpoints/last.pt" in line and "Permission denied" in line
+    assert json.loads((run / "run.json").read_text())["status"] == "failed"
 
 
 def test_a_full_disk_at_the_first_write_says_so_in_one_line(tmp_path):
@@ -143,22 +204,14 @@ def test_a_full_disk_while_evaluating_keeps_the_cache_and_the_log_whole(tmp_path
 def test_progress_is_in_run_json_while_training(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path, steps=200_000)
-    cmd = [sys.executable, "-m", "v2f_cli", "train", "toy", "--config", str(cfg),
-           "--runs-dir", str(runs)]  # fmt: skip
-    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = start_until(train_command("toy", cfg, runs), "iter 4/")
     try:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            if line.startswith("iter 4/"):
-                break
         time.sleep(0.5)
         record = json.loads((only_run(runs) / "run.json").read_text())
         assert record["totals"]["iterations"] >= 3 and record["totals"]["steps"] >= 3 * 256
         assert record["totals"]["checkpoint_at"]
         listing = v2f("runs", "list", "--runs-dir", str(runs))
-        assert f"{record['totals']['steps']:,} / 200,000" in listing.stdout or " / 200,000" in (
-            listing.stdout
-        )
+        assert " / 200,000" in listing.stdout
     finally:
         proc.kill()
         proc.communicate(timeout=60)
@@ -200,17 +253,10 @@ def test_killed_at_random_moments_and_resumed_it_ends_as_an_uninterrupted_run(tm
     whole = only_run(whole_runs)
     rng = random.Random(0)
     targets = [*sorted(rng.sample(range(2, 16), 3)), 16]
-    cmd = [sys.executable, "-m", "v2f_cli", "train", env, "--config", str(cfg),
-           "--runs-dir", str(cut_runs)]  # fmt: skip
+    cmd = train_command(env, cfg, cut_runs)
     for target in targets:
-        proc = subprocess.Popen(
-            cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-        )
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            if line.startswith(f"iter {target}/"):
-                time.sleep(rng.uniform(0.0, 0.3))
-                break
+        proc = start_until(cmd, f"iter {target}/")
+        time.sleep(rng.uniform(0.0, 0.3))  # into the update, checkpoint or log writes
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=60)
         cmd = [sys.executable, "-m", "v2f_cli", "train", "--resume", str(only_run(cut_runs))]
@@ -248,25 +294,13 @@ def test_four_concurrent_evaluations_lose_no_record(tmp_path):
 def test_two_resumes_at_once_one_wins_the_other_refuses_in_one_line(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path, steps=200_000)
-    cmd = [sys.executable, "-m", "v2f_cli", "train", "toy", "--config", str(cfg),
-           "--runs-dir", str(runs)]  # fmt: skip
-    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert proc.stdout is not None
-    for line in proc.stdout:
-        if line.startswith("iter 2/"):
-            break
+    proc = start_until(train_command("toy", cfg, runs), "iter 2/")
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=60)
     run = only_run(runs)
     resume = [sys.executable, "-m", "v2f_cli", "train", "--resume", str(run)]
-    first = subprocess.Popen(
-        resume, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    first = start_until(resume, "iter ")  # the first resume holds the run
     try:
-        assert first.stdout is not None
-        for line in first.stdout:
-            if line.startswith("iter "):
-                break  # the first resume holds the run
         second = v2f("train", "--resume", str(run))
         assert second.returncode == 2
         (line,) = second.stderr.strip().splitlines()

@@ -187,7 +187,8 @@ def train(
     if resume is not None:
         folder = open_run(resume, root)
         with training_lock(folder):  # the status is read under the lock: one resume wins
-            result = train_in(folder, reopen_run(folder), True, out)
+            resumed = folder.last_checkpoint.is_file()  # else the run starts over
+            result = train_in(folder, reopen_run(folder), resumed, out)
     else:
         assert cfg is not None
         folder, trainer = start_run(cfg, root)

@@ -114,14 +114,16 @@ def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
 
 
 def reopen_run(folder: RunFolder) -> Trainer:
+    """The trainer of a stopped run, restored from its checkpoint. A run that stopped
+    before its first checkpoint (a failed first write) starts over in its own folder:
+    its snapshots and log so far are removed, since the new start redoes them."""
     record = folder.load()
     status = shown_status(record)
     if record.status == "finished":
         raise UserError(f"run {record.id} already finished; nothing to resume")
     if status == "running":
         raise UserError(f"run {record.id} is still running (pid {record.pid})")
-    if not folder.last_checkpoint.is_file():
-        raise UserError(f"run {record.id} has no checkpoint to resume from")
+    restart = not folder.last_checkpoint.is_file()
     # Records from before the engine setting existed were stepped by the sync engine,
     # and the subproc engine (removed) was bit-identical to sync and read its checkpoints;
     # records from before policy reuse carried the one actor over (reuse = last).
@@ -133,6 +135,10 @@ def reopen_run(folder: RunFolder) -> Trainer:
     except Exception as err:
         raise UserError(f"run {record.id} has a config this v2f cannot read: {err}") from None
     trainer = Trainer(cfg, get_preset(cfg.env), folder)
+    if restart:
+        for stale in [*folder.policies.glob("*.pt"), folder.log_path]:
+            stale.unlink(missing_ok=True)
+        return trainer
     try:
         trainer.restore()
     except ValueError as err:
@@ -170,10 +176,12 @@ def _keep_log_until(folder: RunFolder, step: int) -> RunLogWriter:
 
 def storage_failure(err: StorageError, folder: RunFolder) -> str:
     """The one line a failed write gives: the file, the cause, the fix, how to go on."""
-    return (
-        f"{err}; {err.fix}, then continue with: v2f train --resume {folder.path} "
-        "(the last good checkpoint is kept)"
+    kept = (
+        "the last good checkpoint is kept"
+        if folder.last_checkpoint.is_file()
+        else "no checkpoint was written yet, so it starts over"
     )
+    return f"{err}; {err.fix}, then continue with: v2f train --resume {folder.path} ({kept})"
 
 
 def run_training(
