@@ -10,6 +10,10 @@ seed 0), the hypervolume and expected utility of its evaluated policies (as
 (mean episode length >= 800), final Delta_r, and the wall time that `bench.reproduce`
 recorded (else run.json's created-to-updated time). Writes ``--out`` (JSON) and prints
 a Markdown table.
+
+Then, per seed, the issue's hypervolume target: PPO_CCS's evaluated CCS against the
+union of the single-objective PPO runs of that seed (each trained with the whole
+budget), on the same scale. Those rows go to ``--out``'s ``unions`` entry.
 """
 
 from __future__ import annotations
@@ -44,7 +48,11 @@ def run_figures(record, results: dict[str, EvalResult], scale: FrontScale) -> di
     values = np.array([r.mean for r in results.values()])
     quality = front_quality(values, scale)
     forward = preset.objective_index("forward") if record.env == "ant" else None
-    walkers = [r.mean[forward] for r in results.values() if r.length_mean >= SURVIVES]
+    walkers = [
+        r.mean[forward]
+        for r in results.values()
+        if forward is not None and r.length_mean >= SURVIVES
+    ]
     selected = results[str(record.summary.selected)]
     return {
         "run": record.id,
@@ -55,10 +63,33 @@ def run_figures(record, results: dict[str, EvalResult], scale: FrontScale) -> di
         "policies": quality.policies,
         "hypervolume": quality.hypervolume,
         "expected_utility": quality.expected_utility,
-        "best_surviving_rfor": max(walkers) if walkers and forward is not None else None,
+        "best_surviving_rfor": max(walkers) if walkers else None,
         "has_ccs": method_of(record.algo).has_ccs,
         "delta_r": record.summary.delta_r,
     }
+
+
+def single_objective_unions(evaluated, scale: FrontScale) -> list[dict]:
+    """Per seed: the front quality of every single-objective PPO policy of that seed."""
+    by_seed: dict[int, list] = {}
+    for record, results in evaluated:
+        if not method_of(record.algo).has_ccs:
+            by_seed.setdefault(record.seed, []).append((record, results))
+    unions = []
+    for seed, runs in sorted(by_seed.items()):
+        values = np.array([r.mean for _, results in runs for r in results.values()])
+        quality = front_quality(values, scale)
+        unions.append(
+            {
+                "seed": seed,
+                "labels": sorted(record.label for record, _ in runs),
+                "runs": sorted(record.id for record, _ in runs),
+                "policies": quality.policies,
+                "hypervolume": quality.hypervolume,
+                "expected_utility": quality.expected_utility,
+            }
+        )
+    return unions
 
 
 def record_seconds(record) -> float:
@@ -88,7 +119,8 @@ def main(argv: list[str] | None = None) -> None:
     for record, results in evaluated:
         seconds = wall.get(record.id, record_seconds(record))
         cells.append(run_figures(record, results, scale) | {"wall_seconds": seconds})
-    args.out.write_text(json.dumps(cells, indent=2) + "\n")
+    unions = single_objective_unions(evaluated, scale)
+    args.out.write_text(json.dumps({"cells": cells, "unions": unions}, indent=2) + "\n")
     print(
         "| label | seed | selected env return | HV | EU | best surviving Rfor | Delta_r | wall s |"
     )
@@ -101,6 +133,15 @@ def main(argv: list[str] | None = None) -> None:
             f"{c['hypervolume']:.4f} | {c['expected_utility']:.4f} | {rfor} | {dr} | "
             f"{c['wall_seconds']} |"
         )
+    if unions:
+        print()
+        print("| seed | single-objective runs | HV of their union | EU of their union |")
+        print("|---:|---|---:|---:|")
+        for u in unions:
+            print(
+                f"| {u['seed']} | {', '.join(u['labels'])} | {u['hypervolume']:.4f} | "
+                f"{u['expected_utility']:.4f} |"
+            )
 
 
 if __name__ == "__main__":

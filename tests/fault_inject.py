@@ -1,8 +1,9 @@
 """Run the v2f CLI with a disk that fails: ``python fault_inject.py PATTERN N BYTES ARGS...``.
 
 The N-th file opened for writing whose path contains PATTERN accepts BYTES bytes,
-then every further write to it raises ``OSError(ENOSPC)``, as a full disk does.
-Every other file writes normally. This needs no special filesystem, so CI can run it.
+then every further write to it raises ``OSError(ENOSPC)``, as a full disk does
+(``$V2F_FAULT_ERRNO``, e.g. ``EIO``, picks another error). Every other file
+writes normally. This needs no special filesystem, so CI can run it.
 """
 
 from __future__ import annotations
@@ -18,14 +19,15 @@ _real_open = builtins.open
 class FullDiskFile:
     """A file that takes ``room`` more bytes, then fails like a full disk."""
 
-    def __init__(self, inner, room: int):
+    def __init__(self, inner, room: int, code: int):
         self._inner = inner
         self._room = room
+        self._code = code
 
     def write(self, data):
         if len(data) > self._room:
             self._room = 0
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            raise OSError(self._code, os.strerror(self._code))
         self._room -= len(data)
         return self._inner.write(data)
 
@@ -40,6 +42,7 @@ class FullDiskFile:
 
 
 def install(pattern: str, nth: int, room: int) -> None:
+    code = getattr(errno, os.environ.get("V2F_FAULT_ERRNO", "ENOSPC"))
     seen = 0
 
     def fake_open(file, mode="r", *args, **kwargs):
@@ -48,7 +51,7 @@ def install(pattern: str, nth: int, room: int) -> None:
         if any(c in mode for c in "wax+") and pattern in os.fspath(file):
             seen += 1
             if seen == nth:
-                return FullDiskFile(handle, room)
+                return FullDiskFile(handle, room, code)
         return handle
 
     builtins.open = fake_open

@@ -131,6 +131,21 @@ def test_a_full_disk_fails_the_run_in_one_line_and_resume_completes_it(
     assert_complete(run)
 
 
+def test_an_io_error_names_the_file_and_says_to_check_the_disk(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path)
+    cmd = [sys.executable, str(HERE / "fault_inject.py"), "policies", "2", "0",
+           *train_command("toy", cfg, runs)[3:]]  # fmt: skip
+    failed = subprocess.run(
+        cmd, env=ENV | {"V2F_FAULT_ERRNO": "EIO"}, capture_output=True, text=True, timeout=300
+    )
+    assert failed.returncode == 1, failed.stderr
+    (line,) = failed.stderr.strip().splitlines()
+    assert "policies/" in line and "Input/output error" in line and "check the disk" in line
+    run = only_run(runs)
+    assert leftovers(run) == [] and json.loads((run / "run.json").read_text())["status"] == "failed"
+
+
 def test_a_file_size_limit_fails_in_one_line_and_resume_completes(tmp_path):
     """EFBIG from RLIMIT_FSIZE, a real limit of the OS: Ant's checkpoint is ~190 kB."""
     import resource
