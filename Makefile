@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH)
 	echo "$(TORCH)" > $(VENV)/constraints.txt
-	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast]"
+	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast,sweep]"
 	touch $(STAMP)
 
 test: install

@@ -7,8 +7,9 @@ evaluated every run (it fills each run's eval cache). For every run it reads, fr
 the run folder only: the selected policy's env return (10 deterministic episodes from
 seed 0), the hypervolume and expected utility of its evaluated policies (as
 `v2f compare` computes them), the best Rfor among evaluated policies that survive
-(mean episode length >= 800), final Delta_r, and the wall time that `bench.reproduce`
-recorded (else run.json's created-to-updated time). Writes ``--out`` (JSON) and prints
+(mean episode length >= 800), final Delta_r, and the wall time that the sweep record
+(``runs/<dir>/sweeps/<id>.json``, or an older ``bench.reproduce`` results file) holds,
+else run.json's created-to-updated time. Writes ``--out`` (JSON) and prints
 a Markdown table.
 
 Then, per seed, the issue's hypervolume target: PPO_CCS's evaluated CCS against the
@@ -101,15 +102,20 @@ def record_seconds(record) -> float:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs-dir", type=Path, default=Path("runs/grid"))
-    p.add_argument("--results", type=Path, nargs="+", help="bench.reproduce results files.")
+    p.add_argument(
+        "--results", type=Path, nargs="+", help="Sweep records (or reproduce results): wall times."
+    )
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("bench/results/reuse_grid_cells.json"))
     args = p.parse_args(argv)
     wall = {}
     for path in args.results or []:
-        for r in json.loads(path.read_text())["runs"]:
-            wall[r["run"]] = r["wall_seconds"]
+        data = json.loads(path.read_text())
+        # a v2f sweep record (trials) or an older bench.reproduce results file (runs)
+        for r in data.get("trials", data.get("runs", [])):
+            if r.get("run"):
+                wall[r["run"]] = r["wall_seconds"]
     runs = [(f, r) for f, r in list_runs(args.runs_dir) if r.status == "finished"]
     evaluated = [(r, evaluations(f, r, args.episodes, args.seed)) for f, r in runs]
     # one scale for every run, as v2f compare uses one per table

@@ -11,7 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench import bench_aols, bench_ccs, bench_log, bench_startup
+from bench import bench_aols, bench_ccs, bench_log, bench_startup, bench_sweep
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -38,6 +38,8 @@ def main(argv: list[str] | None = None) -> None:
     bench_aols.main((["--repeats", "1"] if quick else []) + to("aols.json"))
     print("\n== run log ==")
     bench_log.main((["--iterations", "30"] if quick else []) + to("log.json"))
+    print("\n== v2f sweep on Ray: start-up, and 4 trials as a sweep against one by one ==")
+    bench_sweep.main((["--quick"] if quick else []) + to("sweep.json"))
     if quick:
         print(f"\nquick results in {out}")
 

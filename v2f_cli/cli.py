@@ -13,7 +13,7 @@ from typing import Annotated
 import typer
 
 from v2f_cli import __version__
-from v2f_cli.commands import ccs, compare, envs, explain, runs, train
+from v2f_cli.commands import ccs, compare, envs, explain, runs, sweep, train
 from v2f_cli.commands import eval as eval_cmd
 
 app = typer.Typer(
@@ -29,6 +29,7 @@ RESULTS = "Results"
 REGISTRY = "Registry"
 
 app.command("train", rich_help_panel=TRAINING)(train.train)
+app.command("sweep", rich_help_panel=TRAINING)(sweep.sweep)
 app.command("eval", rich_help_panel=RESULTS)(eval_cmd.evaluate)
 app.command("explain", rich_help_panel=RESULTS)(explain.explain)
 app.command("ccs", rich_help_panel=RESULTS)(ccs.ccs)

@@ -19,6 +19,7 @@ from v2f_cli.commands.options import (
 )
 from v2f_cli.commands.progress import episode_bar
 from v2f_cli.envs.presets import get_preset
+from v2f_cli.errors import UserError
 from v2f_cli.registry.eval_cache import resolve_policy
 from v2f_cli.registry.runs import resolve_runs_dir
 
@@ -41,6 +42,14 @@ def compare(
             "--env", help="Only runs of this env (default: the latest finished run's env)."
         ),
     ] = None,
+    sweep: Annotated[
+        str | None,
+        typer.Option(
+            "--sweep",
+            help="Every finished run of this sweep (see 'v2f sweep list'), pooled by label.",
+            show_default=False,
+        ),
+    ] = None,
     episodes: Episodes = EPISODES,
     seed: Seed = SEED,
     runs_dir: RunsDir = None,
@@ -50,7 +59,17 @@ def compare(
     from v2f_cli.learn.evaluate import evaluate_policies
     from v2f_cli.report import compare_table as ct
 
-    picked = ct.select_runs(runs or [], resolve_runs_dir(runs_dir), env)
+    root = resolve_runs_dir(runs_dir)
+    refs = list(runs or [])
+    if sweep is not None:
+        from v2f_cli.sweep.record import find_sweep
+
+        swept = find_sweep(root, sweep)
+        finished = [t.run for t in swept.trials if t.status == "finished" and t.run]
+        if not finished:
+            raise UserError(f"sweep {swept.id} has no finished trial yet")
+        refs += finished
+    picked = ct.select_runs(refs, root, env)
     evals = []
     for folder, record in picked:
         policy = resolve_policy(folder, record, "selected")
