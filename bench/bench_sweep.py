@@ -22,7 +22,7 @@ from pathlib import Path
 
 ENV = dict(os.environ, RAY_AUTH_MODE="disabled")
 TRIALS = {
-    "toy": {"steps": 16384, "settings": {"num_envs": 4, "num_steps": 64}},
+    "toy": {"steps": 8192, "settings": {"num_envs": 4, "num_steps": 64}},
     "ant": {"steps": 100_000, "settings": {}},
 }
 
@@ -75,7 +75,8 @@ def main(argv: list[str] | None = None) -> None:
                          "--runs-dir", str(folder / "seq")])
                 for seed in range(4)
             ), 2)  # fmt: skip
-            for cap in (1, 2):
+            # ant trials ask for 2 CPUs each: on 2 cores any cap runs them one at a time
+            for cap in (1, 2) if env == "toy" else (2,):
                 runs = folder / f"sweep{cap}"
                 row[f"sweep_max_concurrent_{cap}_seconds"] = seconds(
                     [

@@ -112,6 +112,8 @@ def connect(address: str | None, num_cpus: int | None) -> float:
         return float(ray.cluster_resources().get("CPU", 1))
     address = address or os.environ.get("RAY_ADDRESS") or None
     quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    if address is not None and address != "auto":
+        reachable(address)  # ray.init retries an address nobody serves for minutes
     try:
         if address is None:
             ray.init(num_cpus=num_cpus, **quiet)  # type: ignore[arg-type]
@@ -123,6 +125,21 @@ def connect(address: str | None, num_cpus: int | None) -> float:
             f"cannot start or join Ray at {where}: {str(err).splitlines()[0]}"
         ) from None
     return float(ray.cluster_resources().get("CPU", 1))
+
+
+def reachable(address: str) -> None:
+    """A one-line error at once when nothing listens at ``address`` (host:port)."""
+    host, _, port = address.rpartition(":")
+    host = host.removeprefix("ray://") or "127.0.0.1"
+    try:
+        with socket.create_connection((host, int(port)), timeout=5):
+            pass
+    except (OSError, ValueError) as err:
+        cause = getattr(err, "strerror", None) or str(err)
+        raise UserError(
+            f"cannot start or join Ray at {address}: {cause}; start it with 'ray start --head' "
+            "or leave --address out for a local cluster"
+        ) from None
 
 
 def check_storage(runs_dir: Path) -> None:
