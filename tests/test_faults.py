@@ -324,3 +324,18 @@ def test_two_resumes_at_once_one_wins_the_other_refuses_in_one_line(tmp_path):
         first.send_signal(signal.SIGINT)
         first.communicate(timeout=60)
     assert json.loads((run / "run.json").read_text())["status"] == "interrupted"
+
+
+def test_resume_removes_the_half_files_a_kill_left(tmp_path):
+    runs = tmp_path / "runs"
+    cfg = settings_file(tmp_path)
+    proc = start_until(train_command("toy", cfg, runs), "iter 2/")
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    run = only_run(runs)
+    for half in (run / "checkpoints" / ".last.pt.99999.tmp", run / ".run.json.99999.tmp"):
+        half.write_bytes(b"half")  # what a writer killed mid-write leaves
+    resumed = v2f("train", "--resume", str(run))
+    assert resumed.returncode == 0, resumed.stderr
+    assert leftovers(run) == []
+    assert_complete(run)

@@ -124,6 +124,8 @@ def reopen_run(folder: RunFolder) -> Trainer:
     if status == "running":
         raise UserError(f"run {record.id} is still running (pid {record.pid})")
     restart = not folder.last_checkpoint.is_file()
+    for leftover in folder.path.rglob(".*.tmp"):  # a killed writer's half file
+        remove_quietly(leftover)
     # Records from before the engine setting existed were stepped by the sync engine,
     # and the subproc engine (removed) was bit-identical to sync and read its checkpoints;
     # records from before policy reuse carried the one actor over (reuse = last).
