@@ -25,7 +25,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from v2f_cli.errors import UserError
@@ -43,7 +43,6 @@ class TrialView:
     steps: int | None = None
     sps: int | None = None
     env_return: float | None = None
-    events: list[str] = field(default_factory=list)
 
 
 def trial_log(runs_dir: Path, sweep_id: str, trial: TrialRecord) -> Path:
@@ -287,9 +286,6 @@ def run_sweep(
     cluster_cpus = float(ray.cluster_resources().get("CPU", 1))
     task = ray.remote(run_trial)
     waiting = to_do(record, runs_dir)
-    for t in record.trials:
-        if t not in waiting:
-            views[t.key].events.append("already finished")
     in_flight: dict[object, tuple[TrialRecord, float]] = {}
     limit = max_concurrent or len(waiting) or 1
     folder = sweeps_dir(runs_dir) / record.id
