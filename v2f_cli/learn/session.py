@@ -27,7 +27,7 @@ from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
 from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
-from v2f_cli.registry.mcap_log import RunLogWriter
+from v2f_cli.registry.mcap_log import RunLogWriter, replace_log
 from v2f_cli.registry.run_record import RunSummary, Status
 from v2f_cli.registry.runs import RunFolder, create_run, shown_status
 from v2f_cli.registry.storage import remove_quietly
@@ -153,27 +153,12 @@ def _keep_log_until(folder: RunFolder, step: int) -> RunLogWriter:
     """Reopen the log for a resumed run: keep every record up to the checkpoint's step
     (later ones are redone) and every evaluation, then continue writing in the same file."""
     old = folder.log_path
-    tmp = old.with_suffix(".mcap.resume")
-    try:
-        writer = RunLogWriter(tmp)
-    except StorageError:
-        remove_quietly(tmp)
-        raise
-    try:
+
+    def keep(writer: RunLogWriter) -> None:
         if old.exists():
             writer.copy_from(old, keep=lambda topic, s: s <= step or topic == TOPIC_EVAL)
-        writer.flush()
-        os.replace(tmp, old)  # the old log stays whole until the new one holds its records
-    except OSError as err:
-        writer.abort()
-        remove_quietly(tmp)
-        raise StorageError(old, err) from None
-    except BaseException:
-        writer.abort()
-        remove_quietly(tmp)
-        raise
-    writer.path = old
-    return writer
+
+    return replace_log(old, old.with_suffix(".mcap.resume"), keep, close=False)
 
 
 def storage_failure(err: StorageError, folder: RunFolder) -> str:
@@ -200,7 +185,7 @@ def run_training(
     except StorageError as err:
         trainer.close()
         message = storage_failure(err, folder)
-        _record_quietly(folder, trainer, "failed", message)
+        _record(folder, trainer, "failed", message, quiet=True)
         raise TrainingFailed(message) from None
     try:
         with stop_signals(stop):
@@ -251,10 +236,7 @@ def _close_and_record(
     except StorageError:
         if not quiet:
             raise
-    if quiet:
-        _record_quietly(folder, trainer, status, error, summary)
-    else:
-        _record(folder, trainer, status, error, summary)
+    _record(folder, trainer, status, error, summary, quiet=quiet)
 
 
 def _record(
@@ -263,7 +245,15 @@ def _record(
     status: Status,
     error: str | None,
     summary: RunSummary | None = None,
+    *,
+    quiet: bool = False,
 ) -> None:
+    """The outcome into run.json. ``quiet``: if run.json cannot be written (or read)
+    either, it keeps its last good state."""
+    if quiet:
+        with contextlib.suppress(StorageError, UserError):
+            _record(folder, trainer, status, error, summary)
+        return
     record = folder.load()
     record.status = status
     record.error = error
@@ -276,15 +266,3 @@ def _record(
     if summary is not None:
         record.summary = summary
     folder.save(record)
-
-
-def _record_quietly(
-    folder: RunFolder,
-    trainer: Trainer,
-    status: Status,
-    error: str | None,
-    summary: RunSummary | None = None,
-) -> None:
-    # run.json cannot be written (or read) either: it keeps its last good state
-    with contextlib.suppress(StorageError, UserError):
-        _record(folder, trainer, status, error, summary)

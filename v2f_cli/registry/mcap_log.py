@@ -289,25 +289,44 @@ def append_to_log(path: str | Path, records: Iterable[tuple[str, Record]]) -> No
         raise UserError(f"no run log at {path}")
     tmp = path.with_name(path.name + ".append")
     with _locked(path.with_name(path.name + ".lock")):
-        try:
-            writer = RunLogWriter(tmp)
-        except StorageError:
-            remove_quietly(tmp)
-            raise
-        try:
+
+        def fill(writer: RunLogWriter) -> None:
             writer.copy_from(path)
             for topic, record in records:
                 writer.write(topic, record)
+
+        replace_log(path, tmp, fill, close=True)
+
+
+def replace_log(
+    target: Path, tmp: Path, fill: Callable[[RunLogWriter], None], *, close: bool
+) -> RunLogWriter:
+    """Write a new log at ``tmp`` with ``fill``, then rename it over ``target``: the old
+    log stays whole until the new one holds its records. ``close``: finish the file
+    before the rename (else the writer goes on writing to ``target``). A failure leaves
+    ``target`` as it was, removes ``tmp`` and raises (a failed write as StorageError)."""
+    try:
+        writer = RunLogWriter(tmp)
+    except StorageError:
+        remove_quietly(tmp)
+        raise
+    try:
+        fill(writer)
+        if close:
             writer.close()
-            os.replace(tmp, path)
-        except OSError as err:  # the rename
-            writer.abort()
-            remove_quietly(tmp)
-            raise StorageError(path, err) from None
-        except BaseException:
-            writer.abort()
-            remove_quietly(tmp)
-            raise
+        else:
+            writer.flush()
+        os.replace(tmp, target)
+    except OSError as err:  # the rename
+        writer.abort()
+        remove_quietly(tmp)
+        raise StorageError(target, err) from None
+    except BaseException:
+        writer.abort()
+        remove_quietly(tmp)
+        raise
+    writer.path = target
+    return writer
 
 
 class _locked:
