@@ -138,6 +138,17 @@ class TrainConfig(BaseModel):
             "policy reuse)."
         ),
     )
+    refine_share: float = Field(
+        0.0,
+        ge=0,
+        lt=1,
+        description=(
+            "PPO_CCS: share of the budget kept for a last segment that trains the selected "
+            "CCS member (chosen as select_by says) under the --prefer weight. The result is "
+            "the final policy, reported beside the CCS (not added to it), and selected when "
+            "it scores higher on the same replays; 0 turns the refinement off."
+        ),
+    )
     aols_epsilon: float = Field(
         1e-3, ge=0, description="AOLS improvement threshold, in normalised objective units."
     )
@@ -176,6 +187,8 @@ class TrainConfig(BaseModel):
             self.objective = "env"
         if self.algo == "ppo-ccs" and self.objective is not None:
             raise ValueError("--objective is for --algo ppo; ppo-ccs trains every objective")
+        if self.algo == "ppo" and self.refine_share > 0:
+            raise ValueError("refine_share is for --algo ppo-ccs; ppo trains one weight already")
         return self
 
     @property

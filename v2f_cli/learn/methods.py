@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Protocol
 
 from v2f_cli.config import TrainConfig
+from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.schedule import AolsSchedule, FixedWeight, WeightSchedule, plan_segments
@@ -59,6 +60,8 @@ class PPOCCS:
         label = self.LABELS[cfg.weights]
         if cfg.reuse == "last":  # the paper's one actor: a column of its own in comparisons
             label += " (reuse last)"
+        if cfg.refine_share > 0:
+            label += f" (refine {cfg.refine_share:g})"
         return label
 
     def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
@@ -76,9 +79,16 @@ class PPOCCS:
         names = cfg.phase_order or preset.objective_names
         order = [preset.objective_index(name) for name in names]
         shares = cfg.phase_shares or [1.0] * len(order)
-        segments = plan_segments(cfg.iterations, order, shares, cfg.segments_per_phase)
+        segments = plan_segments(
+            cfg.iterations, order, shares, cfg.segments_per_phase, cfg.refine_share
+        )
         return AolsSchedule(
-            segments, preset.objective_names, cfg.weights, cfg.aols_epsilon, cfg.reuse
+            segments,
+            preset.objective_names,
+            cfg.weights,
+            cfg.aols_epsilon,
+            cfg.reuse,
+            preference_weights(preset, cfg.prefer),
         )
 
 

@@ -10,7 +10,9 @@ loop for every method; the method is the schedule:
   the env's own reward, which is w proportional to the objective scales);
 * :class:`AolsSchedule`, PPO_CCS: one phase per objective, each a run of
   ``segments_per_phase`` segments; AOLS sets row i of the IORM W inside R_i at
-  each segment start and adds the measured vector to S at its end.
+  each segment start and adds the measured vector to S at its end. With
+  ``refine_share`` a last segment trains the selected member under the user's
+  preference (:func:`refine_weight`), outside AOLS.
 
 A schedule's state (``state_dict``/``load_state_dict``) is JSON-able and part
 of the trainer's checkpoint.
@@ -39,6 +41,9 @@ class Segment:
     objective: int  # the objective whose region this phase trains in
     index: int  # global segment number, 0-based
     iterations: int
+    #: The preference refinement (``refine_share``): the selected member trained under
+    #: the --prefer weight; its result is the final policy, never a member of S.
+    refine: bool = False
 
 
 @dataclass(frozen=True)
@@ -115,15 +120,38 @@ def phase_iterations(total: int, shares: list[float]) -> list[int]:
 
 
 def plan_segments(
-    total_iterations: int, order: list[int], shares: list[float], segments_per_phase: int
+    total_iterations: int,
+    order: list[int],
+    shares: list[float],
+    segments_per_phase: int,
+    refine_share: float = 0.0,
 ) -> list[Segment]:
+    """The phases' segments, then the refinement segment (``refine_share`` of the
+    iterations, rounded, at least one when the share is positive; AOLS keeps at least
+    one iteration)."""
+    refine = 0
+    if refine_share > 0 and total_iterations > 1:
+        refine = min(total_iterations - 1, max(1, round(total_iterations * refine_share)))
     segments: list[Segment] = []
     for phase, (objective, iters) in enumerate(
-        zip(order, phase_iterations(total_iterations, shares), strict=True)
+        zip(order, phase_iterations(total_iterations - refine, shares), strict=True)
     ):
         for n in split_evenly(iters, segments_per_phase):
             segments.append(Segment(phase, objective, len(segments), n))
+    if refine:
+        segments.append(Segment(len(order), -1, len(segments), refine, refine=True))
     return segments
+
+
+def refine_weight(preference: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """The --prefer weight on normalised objectives: p.r = sum_i (p_i s_i)(r_i / s_i),
+    so w is p * s, scaled to sum 1 in absolute value (the scalarized advantages are
+    normalised per minibatch, so only the direction matters)."""
+    w = np.asarray(preference, dtype=float) * np.asarray(scales, dtype=float)
+    total = np.abs(w).sum()
+    if total == 0:
+        raise ValueError("the preference weights are all zero")
+    return w / total
 
 
 # ---------------------------------------------------------------- single-objective PPO
@@ -193,9 +221,11 @@ class AolsSchedule:
         mode: WeightMode,
         epsilon: float,
         reuse: Reuse,
+        preference: np.ndarray | None = None,
     ):
         self.segments = segments
         self.names = objective_names
+        self.preference = preference  # raw-value weights, for the refinement segment
         self.n = len(objective_names)
         self.mode = mode
         self.reuse = reuse
@@ -203,11 +233,16 @@ class AolsSchedule:
         self.W = np.eye(self.n)
 
     def describe(self, seg: Segment) -> str:
-        return self.names[seg.objective]
+        return "refine" if seg.refine else self.names[seg.objective]
 
     def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
         """Row W[i] for phase i's objective: AOLS inside R_i (first e_i, then the
-        marginal weight; a converged phase keeps its last weight)."""
+        marginal weight; a converged phase keeps its last weight). The refinement
+        segment trains under the preference instead, and leaves W as it is."""
+        if seg.refine:
+            if self.preference is None:
+                raise ValueError("a refinement segment needs the preference weights")
+            return refine_weight(self.preference, scales)
         i = seg.objective
         if self.mode == "fixed":
             return self.W[i].copy()
@@ -228,7 +263,9 @@ class AolsSchedule:
 
     def end_segment(
         self, seg: Segment, weight: np.ndarray, raw: np.ndarray, value: np.ndarray
-    ) -> SegmentResult:
+    ) -> SegmentResult | None:
+        if seg.refine:  # the refined policy is reported beside the CCS, not added to it
+            return None
         snapshot = f"seg{seg.index:03d}"
         policy = CcsPolicy(snapshot=snapshot, raw=raw.tolist(), weight=weight.tolist())
         # AOLS keeps labels as plain JSON data (its state is serialised as such).

@@ -38,7 +38,15 @@ from v2f_cli.learn.selection import best_member, rank_members
 from v2f_cli.learn.snapshots import save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
-from v2f_cli.registry.run_record import RunSummary, Status, Totals, now_iso
+from v2f_cli.registry.run_record import (
+    CcsMember,
+    CcsPolicy,
+    RefinedPolicy,
+    RunSummary,
+    Status,
+    Totals,
+    now_iso,
+)
 from v2f_cli.registry.runs import RunFolder
 
 #: Scales below this share of the largest one are raised to it (an objective that
@@ -109,6 +117,10 @@ class Trainer:
         # The rollout that fixed the objective scales, before its iteration's weight
         # was known, with the seconds it took: that iteration's rollout.
         self._pending: tuple[Rollout, float] | None = None
+        # S ranked under the preference when the refinement began (S does not change
+        # after that), and the member it started from; None without a refinement.
+        self.ranking: list[CcsMember] | None = None
+        self.refined_from: str | None = None
 
     # ---- Algorithm 3 ----------------------------------------------------------------
 
@@ -123,7 +135,10 @@ class Trainer:
         for seg in self.segments[self.segment_index :]:
             if self.segment_iteration == 0:
                 self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
-                self.continue_from(self.schedule.start_policy(self.weight))  # --reuse
+                if seg.refine:  # refine_share: the selected member, under --prefer
+                    self.continue_from(self.refine_start())
+                else:
+                    self.continue_from(self.schedule.start_policy(self.weight))  # --reuse
             while self.segment_iteration < seg.iterations:
                 rollout, rollout_seconds = self.next_rollout()  # trajectories with pi_k
                 t0 = time.perf_counter()
@@ -178,6 +193,23 @@ class Trainer:
             self.obs_norm.load_state_dict(meta["obs_norm"])
         self.optimizer = make_optimizer(self.model, self.cfg.ppo)
         self.policy_source = snapshot
+
+    def refine_start(self) -> str | None:
+        """Rank S as the end of the run will (``select_by``) and return the best member,
+        the one the refinement trains on; None when S is empty (go on as is)."""
+        self.ranking = self.rank(self.schedule.front().members)
+        self.refined_from = best_member(self.ranking).snapshot if self.ranking else None
+        return self.refined_from
+
+    def rank(self, members: list[CcsPolicy]) -> list[CcsMember]:
+        return rank_members(
+            members,
+            self.preference,
+            self.preset,
+            self.folder.policies,
+            self.cfg.select_by,
+            self.cfg.select_episodes,
+        )
 
     @property
     def segments(self) -> list[Segment]:
@@ -263,7 +295,7 @@ class Trainer:
             ),
         )
         W = self.schedule.iorm()
-        if W is not None:
+        if W is not None and not seg.refine:  # the refinement sets no row of W
             log.write(
                 rec.TOPIC_IORM,
                 rec.IormRecord(step=self.step, phase=seg.phase, row=seg.objective, W=W.tolist()),
@@ -340,20 +372,19 @@ class Trainer:
     # ---- the end: final policy and the selected one ----------------------------------
 
     def finish(self) -> TrainResult:
-        self.save_policy("final", self.measured_value(), None)
+        final_raw = self.measured_value()
+        self.save_policy("final", final_raw, None)
         front = self.schedule.front()
-        ranked = rank_members(
-            front.members,
-            self.preference,
-            self.preset,
-            self.folder.policies,
-            self.cfg.select_by,
-            self.cfg.select_episodes,
-        )
+        ranked = self.ranking if self.ranking is not None else self.rank(front.members)
+        refined = self.refined_policy(final_raw) if self.ranking is not None else None
+        selected = best_member(ranked).snapshot if ranked else "final"
+        if refined is not None and (not ranked or refined.utility > best_member(ranked).utility):
+            selected = refined.snapshot
         summary = RunSummary(
-            selected=best_member(ranked).snapshot if ranked else "final",
+            selected=selected,
             preference=self.preference.tolist(),
-            selected_by=self.cfg.select_by if ranked else "final policy",
+            selected_by=(self.cfg.select_by if ranked or refined else "final policy"),
+            refined=refined,
             ccs=ranked,
             snapshots=list(self.snapshots),
             W=None if front.W is None else front.W.tolist(),
@@ -361,6 +392,16 @@ class Trainer:
             delta_r=front.delta_r,
         )
         return TrainResult("finished", summary)
+
+    def refined_policy(self, raw: np.ndarray | None) -> RefinedPolicy | None:
+        """The final policy of a refinement, ranked by the rule S was ranked by (the same
+        held-out replays), so the two can be compared; None if no episode measured it."""
+        if raw is None:
+            return None
+        member = CcsPolicy(snapshot="final", raw=raw.tolist(), weight=self.weight.tolist())
+        (ranked,) = self.rank([member])
+        steps = sum(s.iterations for s in self.segments if s.refine) * self.cfg.batch_size
+        return RefinedPolicy(**ranked.model_dump(), start=self.refined_from, steps=steps)
 
     def close(self) -> None:
         """Release the environments."""
@@ -390,6 +431,8 @@ class Trainer:
             "last_episodes": self.last_episodes,
             "snapshots": self.snapshots,
             "policy_source": self.policy_source,
+            "ranking": None if self.ranking is None else [m.model_dump() for m in self.ranking],
+            "refined_from": self.refined_from,
         }
         save_checkpoint(self.folder.last_checkpoint, tensors, meta)
         self.record_progress()
@@ -431,3 +474,6 @@ class Trainer:
         self.last_episodes = meta["last_episodes"]
         self.snapshots = meta["snapshots"]
         self.policy_source = meta.get("policy_source")
+        ranking = meta.get("ranking")
+        self.ranking = None if ranking is None else [CcsMember(**m) for m in ranking]
+        self.refined_from = meta.get("refined_from")

@@ -62,6 +62,14 @@ class CcsMember(CcsPolicy):
     )
 
 
+class RefinedPolicy(CcsMember):
+    """The preference refinement's result (``refine_share``): the final policy, trained
+    from the selected member under the --prefer weight, ranked by the same rule as S."""
+
+    start: str | None = Field(description="The CCS member the refinement trained on.")
+    steps: int = Field(description="Env steps the refinement trained for.")
+
+
 class RunSummary(BaseModel):
     """What a finished (or stopped) run produced. Empty until training ends."""
 
@@ -71,6 +79,9 @@ class RunSummary(BaseModel):
         None, description="eval (held-out replays), training, or 'final policy'."
     )
     ccs: list[CcsMember] = Field(default_factory=list, description="S, ranked; in AOLS order.")
+    refined: RefinedPolicy | None = Field(
+        None, description="The preference refinement's policy (refine_share > 0), not in S."
+    )
     snapshots: list[str] = Field(default_factory=list, description="Every snapshot saved.")
     W: list[list[float]] | None = Field(None, description="The final IORM (PPO_CCS).")
     delta_max: float | None = Field(None, description="AOLS's last Delta_max (None: infinite).")
@@ -82,10 +93,13 @@ class RunSummary(BaseModel):
 
     @property
     def offered(self) -> list[str]:
-        """Every policy the run offers a user: its CCS members, then the selected one if
-        it is not among them (a PPO run: its one policy)."""
-        extra = [self.selected] if self.selected and self.selected not in self.ccs_snapshots else []
-        return [*self.ccs_snapshots, *extra]
+        """Every policy the run offers a user: its CCS members, then the selected one and
+        the refined one where they are not among them (a PPO run: its one policy)."""
+        offered = list(self.ccs_snapshots)
+        for extra in (self.selected, self.refined.snapshot if self.refined else None):
+            if extra and extra not in offered:
+                offered.append(extra)
+        return offered
 
 
 class RunRecord(BaseModel):

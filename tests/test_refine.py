@@ -1,0 +1,101 @@
+"""The preference refinement (``refine_share``): its plan and weight by hand, that it
+trains the selected member outside S, and that runs with it stay seeded and resumable."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from learner_helpers import TINY, log_without_timing, train
+
+from v2f_cli.config import build_config
+from v2f_cli.errors import UserError
+from v2f_cli.learn import records as rec
+from v2f_cli.learn.schedule import plan_segments, refine_weight
+from v2f_cli.learn.session import StopFlag, reopen_run, run_training
+from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.registry.mcap_log import read_log
+
+REFINE = TINY | {"refine_share": 0.25}  # 16 iterations: 12 for AOLS, 4 refining
+
+
+def test_the_refinement_is_a_last_segment_of_its_share():
+    segments = plan_segments(16, [0, 1], [1, 1], 2, refine_share=0.25)
+    assert [(s.phase, s.objective, s.iterations, s.refine) for s in segments] == [
+        (0, 0, 3, False),
+        (0, 0, 3, False),
+        (1, 1, 3, False),
+        (1, 1, 3, False),
+        (2, -1, 4, True),
+    ]
+    assert sum(s.iterations for s in segments) == 16
+    # a tiny share still gets an iteration, and AOLS always keeps one
+    assert plan_segments(16, [0, 1], [1, 1], 2, 0.01)[-1].iterations == 1
+    assert sum(not s.refine for s in plan_segments(4, [0, 1], [1, 1], 2, 0.99)) == 1
+    assert not any(s.refine for s in plan_segments(16, [0, 1], [1, 1], 2))
+
+
+def test_the_refinement_weight_is_the_preference_on_normalised_objectives():
+    # p.r = 1 * 2 * (r0 / 2) + 1 * 6 * (r1 / 6): w ~ (2, 6), scaled to sum 1
+    assert np.allclose(refine_weight(np.array([1.0, 1.0]), np.array([2.0, 6.0])), [0.25, 0.75])
+    # a cost weighted negatively keeps its sign; the absolute values sum to 1
+    assert np.allclose(refine_weight(np.array([1.0, -1.0]), np.array([1.0, 3.0])), [0.25, -0.75])
+    with pytest.raises(ValueError):
+        refine_weight(np.zeros(2), np.ones(2))
+
+
+def test_refine_share_is_for_ppo_ccs():
+    with pytest.raises(UserError, match="refine_share"):
+        build_config({"env": "toy", "algo": "ppo", "refine_share": 0.5})
+    with pytest.raises(UserError, match="refine_share"):
+        build_config({"env": "toy", "refine_share": 1.0})
+
+
+def test_the_refinement_trains_the_selected_member_outside_the_ccs(tmp_path):
+    folder, trainer, result = train(REFINE, tmp_path / "refine")
+    assert result.status == "finished"
+    record = folder.load()
+    summary = record.summary
+    assert record.label == "PPO_CCS (refine 0.25)"
+    refined = summary.refined
+    assert refined is not None and refined.snapshot == "final"
+    assert refined.steps == 4 * 128
+    # it began from the member ranked best, by the same replays the summary reports
+    best = max(summary.ccs, key=lambda m: m.utility)
+    assert refined.start == best.snapshot
+    assert refined.utility_selection is not None
+    # and it is selected exactly when it scores higher on those replays
+    expected = "final" if refined.utility > best.utility else best.snapshot
+    assert summary.selected == expected
+    assert "final" in summary.offered and "final" not in summary.ccs_snapshots
+    # its weight is the preference (env: the plain sum) on the normalised objectives
+    scales = np.asarray(record.objective_scales)
+    assert np.allclose(refined.weight, scales / scales.sum())
+    # AOLS added nothing while it ran: every CCS record comes before its first update,
+    # and no IORM row is logged for it
+    updates = [m.data for m in read_log(folder.log_path, [rec.TOPIC_UPDATE])]
+    first_refine = next(u["step"] for u in updates if u["segment"] == 4)
+    ccs_steps = [m.step for m in read_log(folder.log_path, [rec.TOPIC_CCS])]
+    assert len(ccs_steps) == 4 and max(ccs_steps) < first_refine
+    iorm_steps = [m.step for m in read_log(folder.log_path, [rec.TOPIC_IORM])]
+    assert max(iorm_steps) < first_refine
+    # the final policy trained on from the member: it differs from it
+    start, _ = load_checkpoint(folder.policies / f"{best.snapshot}.pt")
+    final, _ = load_checkpoint(folder.policies / "final.pt")
+    assert start["model"].keys() == final["model"].keys()
+    assert not all(torch.equal(start["model"][k], final["model"][k]) for k in start["model"])
+    without, _, _ = train(TINY | {"steps": 12 * 128}, tmp_path / "without")
+    assert without.load().summary.refined is None
+
+
+def test_runs_with_a_refinement_are_seeded_and_resume_exactly(tmp_path):
+    whole, _, _ = train(REFINE, tmp_path / "whole")
+    again, _, _ = train(REFINE, tmp_path / "again")
+    assert log_without_timing(whole.log_path) == log_without_timing(again.log_path)
+    # stop where the refinement starts (after iteration 12) and inside it
+    for stop_after in (12, 14):
+        cut, _, result = train(REFINE, tmp_path / f"cut{stop_after}", stop_after=stop_after)
+        assert result.status == "interrupted"
+        run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
+        assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
+        assert cut.load().summary == whole.load().summary
