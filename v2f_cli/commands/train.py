@@ -127,6 +127,7 @@ def train(
     seed: Annotated[int | None, setting_option("--seed", "seed")] = None,
     engine: Annotated[str | None, setting_option("--engine", "engine")] = None,
     reuse: Annotated[str | None, setting_option("--reuse", "reuse")] = None,
+    refine: Annotated[float | None, setting_option("--refine", "refine_share")] = None,
     prefer: Annotated[str | None, setting_option("--prefer", "prefer")] = None,
     config: Annotated[
         Path | None,
@@ -156,7 +157,7 @@ def train(
     cfg: TrainConfig | None = None
     if resume is not None:
         given = [env, algo, objective, weights, steps, envs, num_steps, seed, prefer, config]
-        given += [engine, reuse]
+        given += [engine, reuse, refine]
         if any(x is not None for x in given) or print_config:
             raise UserError("--resume takes the run's own settings; give no other options")
     else:
@@ -175,6 +176,7 @@ def train(
             "prefer": prefer,
             "engine": engine,
             "reuse": reuse,
+            "refine_share": refine,
         }
         values |= {k: v for k, v in cli.items() if v is not None}
         cfg = build_config(values)
