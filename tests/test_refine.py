@@ -3,6 +3,8 @@ trains the selected member outside S, and that runs with it stay seeded and resu
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -99,3 +101,34 @@ def test_runs_with_a_refinement_are_seeded_and_resume_exactly(tmp_path):
         run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
         assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
         assert cut.load().summary == whole.load().summary
+
+
+def test_explain_ccs_and_compare_name_the_refined_policy(tmp_path):
+    from outputs_runs import cli_json
+    from test_outputs_explain import check_truth
+    from typer.testing import CliRunner
+
+    from v2f_cli.cli import app
+
+    runs = tmp_path / "runs"
+    result = CliRunner().invoke(
+        app,
+        ["train", "toy", "--steps", "2048", "--envs", "4", "--num-steps", "64", "--refine", "0.25"]
+        + ["--runs-dir", str(runs)],
+    )
+    assert result.exit_code == 0, result.output
+    (run,) = [p.name for p in runs.iterdir()]
+    summary = json.loads((runs / run / "run.json").read_text())["summary"]
+    refined = summary["refined"]
+    data = cli_json("explain", run, "--runs-dir", str(runs))
+    check_truth(runs, run, data)
+    assert "final" in {e["policy"] for e in data["evaluations"]}
+    (note,) = [n for n in data["notes"] if "preference refinement" in n]
+    assert refined["start"] in note and f"{refined['steps']:,} more steps" in note
+    ccs = cli_json("ccs", run, "--runs-dir", str(runs))
+    assert ccs["refined"] == refined and "final" in ccs["front"]["evaluated"]
+    assert "final" not in {m["snapshot"] for m in ccs["members"]}
+    text = CliRunner().invoke(app, ["ccs", run, "--runs-dir", str(runs)]).output
+    assert "refined policy final" in text
+    table = cli_json("compare", "PPO_CCS (refine 0.25)", "--runs-dir", str(runs))
+    assert table["columns"][0]["label"] == "PPO_CCS (refine 0.25)"

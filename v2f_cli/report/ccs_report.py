@@ -81,6 +81,7 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
         "objective_scales": record.objective_scales,
         "preference": preference,
         "selected": summary.selected,
+        "refined": None if summary.refined is None else summary.refined.model_dump(),
         "members": members,
         "corner_weights": last.corner_weights,
         "improvements": last.improvements,
@@ -114,7 +115,8 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
 def front_data(
     preset: EnvPreset, evaluated: dict[str, Evaluated], episodes: int, seed: int
 ) -> dict:
-    """Front quality of the run's evaluated policies (its CCS members and selected one)."""
+    """Front quality of the run's evaluated policies (its CCS members, the selected one
+    and the refined one)."""
     values = np.asarray([e.result.mean for e in evaluated.values()])
     scale = front_scale(preset, values)
     return {
@@ -212,5 +214,19 @@ def summary_lines(data: dict) -> list[str]:
         f"Delta_max {_num(data['delta_max'], 5)}, Delta_r {_num(data['delta_r'])}"
         + (" (converged)" if data["converged"] else ""),
         f"selected policy {data['selected'] or 'none yet'}",
+        *refined_lines(data.get("refined"), data["selected"]),
         quality,
+    ]
+
+
+def refined_lines(refined: dict | None, selected: str | None) -> list[str]:
+    """The preference refinement's policy, which is reported beside S, not in it."""
+    if refined is None:
+        return []
+    chosen = "selected" if refined["snapshot"] == selected else "not selected"
+    start = refined["start"] or "the policy as it was"
+    return [
+        f"refined policy {refined['snapshot']} ({chosen}): {start} trained "
+        f"{refined['steps']:,} more steps under the preference; utility "
+        f"{refined['utility']:.2f} by the rule S was ranked by (not a member of S)"
     ]

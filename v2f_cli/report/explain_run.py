@@ -68,6 +68,8 @@ def selection_note(
             )
         )
         recorded = {m.snapshot: m.utility_selection for m in record.summary.ccs}
+        if record.summary.refined is not None:
+            recorded[record.summary.refined.snapshot] = record.summary.refined.utility_selection
         shown = [
             f"{name} {recorded[name]:.2f}"
             for name in [chosen, *better]
@@ -128,6 +130,15 @@ def explanation_data(
         notes.append(
             f"Run {record.id}'s CCS has {len(members)} member"
             f"{'' if len(members) == 1 else 's'}: there are no alternatives to compare against."
+        )
+    refined = record.summary.refined
+    if refined is not None and refined.snapshot in ids:
+        start = refined.start or "the policy as it was"
+        role = "the chosen policy" if refined.snapshot == chosen else "an alternative here"
+        notes.append(
+            f"{refined.snapshot} is the preference refinement ({role}): {start} trained "
+            f"{refined.steps:,} more steps under the preference. It is not a member of the "
+            "CCS that AOLS found."
         )
     preference = record.summary.preference
     if preference is None:
