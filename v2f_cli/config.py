@@ -117,6 +117,36 @@ class TrainConfig(BaseModel):
     critic: Literal["heads", "separate"] = Field(
         "heads", description="One critic trunk with I heads, or I separate critic networks."
     )
+    obs: Literal["state", "pixels"] = Field(
+        "state",
+        description=(
+            "What the policy sees: the simulator's state vector, or 84x84 RGB frames from the "
+            "MuJoCo tracking camera with the paper's CNN (Table II; slow on a CPU, see the "
+            "README)."
+        ),
+    )
+    frame_stack: int = Field(
+        1,
+        ge=1,
+        description=(
+            "Pixels: frames per observation, newest last (1, the paper's single screen; more "
+            "let the CNN see motion)."
+        ),
+    )
+    pixel_hidden: list[int] = Field(
+        [],
+        description=(
+            "Pixels: fully connected widths between the convolutions and the heads (ReLU); "
+            "empty, as in Table II: the heads read the flattened features directly."
+        ),
+    )
+    device: Literal["auto", "cpu", "cuda"] = Field(
+        "auto",
+        description=(
+            "Where the networks run (rollout inference and the update): auto takes CUDA "
+            "when torch sees it, else the CPU; a run records the device it used."
+        ),
+    )
     ppo: PPOConfig = Field(default_factory=PPOConfig)
     phase_order: list[str] | None = Field(
         None, description="Order of the objective phases (names); default: the preset's order."
@@ -187,6 +217,8 @@ class TrainConfig(BaseModel):
             self.objective = "env"
         if self.algo == "ppo-ccs" and self.objective is not None:
             raise ValueError("--objective is for --algo ppo; ppo-ccs trains every objective")
+        if self.obs == "state" and (self.frame_stack != 1 or self.pixel_hidden):
+            raise ValueError("frame_stack and pixel_hidden are for --obs pixels")
         if self.algo == "ppo" and self.refine_share > 0:
             raise ValueError("refine_share is for --algo ppo-ccs; ppo trains one weight already")
         return self

@@ -128,6 +128,9 @@ def train(
     engine: Annotated[str | None, setting_option("--engine", "engine")] = None,
     reuse: Annotated[str | None, setting_option("--reuse", "reuse")] = None,
     refine: Annotated[float | None, setting_option("--refine", "refine_share")] = None,
+    obs: Annotated[str | None, setting_option("--obs", "obs")] = None,
+    frame_stack: Annotated[int | None, setting_option("--frame-stack", "frame_stack")] = None,
+    device: Annotated[str | None, setting_option("--device", "device")] = None,
     prefer: Annotated[str | None, setting_option("--prefer", "prefer")] = None,
     config: Annotated[
         Path | None,
@@ -156,8 +159,9 @@ def train(
     out = stdout_console()
     cfg: TrainConfig | None = None
     if resume is not None:
-        given = [env, algo, objective, weights, steps, envs, num_steps, seed, prefer, config]
-        given += [engine, reuse, refine]
+        given: list[object] = [env, algo, objective, weights, steps, envs, num_steps, seed]
+        given += [prefer, config]
+        given += [engine, reuse, refine, obs, frame_stack, device]
         if any(x is not None for x in given) or print_config:
             raise UserError("--resume takes the run's own settings; give no other options")
     else:
@@ -177,6 +181,9 @@ def train(
             "engine": engine,
             "reuse": reuse,
             "refine_share": refine,
+            "obs": obs,
+            "frame_stack": frame_stack,
+            "device": device,
         }
         values |= {k: v for k, v in cli.items() if v is not None}
         cfg = build_config(values)

@@ -19,10 +19,15 @@ from v2f_cli.errors import UserError
 Engine = Literal["auto", "sync", "envpool"]
 
 
-def resolve_engine(engine: str, preset: EnvPreset) -> str:
-    """The concrete engine for ``engine`` on ``preset``; a UserError if it cannot run."""
+def resolve_engine(engine: str, preset: EnvPreset, obs: str = "state") -> str:
+    """The concrete engine for ``engine`` on ``preset``; a UserError if it cannot run.
+    Pixel observations are rendered by the sync engine (EnvPool does not render)."""
     from v2f_cli.envs.pooled import envpool_mismatch
 
+    if obs == "pixels":
+        if engine == "envpool":
+            raise UserError("--obs pixels renders with the sync engine; use --engine sync or auto")
+        return "sync"
     if engine == "auto":
         return "envpool" if preset.envpool is not None and envpool_mismatch() is None else "sync"
     if engine == "envpool":
@@ -35,10 +40,19 @@ def resolve_engine(engine: str, preset: EnvPreset) -> str:
 
 
 def make_vector_env(
-    preset: EnvPreset, num_envs: int, engine: str = "sync", threads: int = 2
+    preset: EnvPreset,
+    num_envs: int,
+    engine: str = "sync",
+    threads: int = 2,
+    obs: str = "state",
+    frame_stack: int = 1,
 ) -> VectorEnv:
     """The vector env of a concrete engine (``auto`` is resolved first)."""
-    engine = resolve_engine(engine, preset)
+    engine = resolve_engine(engine, preset, obs)
+    if obs == "pixels":
+        from v2f_cli.envs.vector import PixelVectorEnv
+
+        return PixelVectorEnv(preset, num_envs, frame_stack)
     if engine == "sync":
         from v2f_cli.envs.vector import VectorRewardEnv
 

@@ -26,12 +26,20 @@ from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.toy import ToyTradeoffEnv
 
 
-def make_single_env(preset: EnvPreset) -> gym.Env:
+def make_single_env(preset: EnvPreset, pixels: bool = False) -> gym.Env:
+    """One copy of ``preset``; ``pixels``: a MuJoCo env that renders 84x84 frames from
+    its tracking camera (see :mod:`v2f_cli.envs.pixels`)."""
     if preset.source == "toy":
         return ToyTradeoffEnv(**preset.kwargs)
     if preset.source == "mo-gymnasium":
         import mo_gymnasium  # noqa: F401  (registers the MO ids)
-    return gym.make(preset.gym_id, **preset.kwargs)
+    kwargs = dict(preset.kwargs)
+    if pixels:
+        from v2f_cli.envs.pixels import configure_rendering, render_kwargs
+
+        configure_rendering()
+        kwargs |= render_kwargs()
+    return gym.make(preset.gym_id, **kwargs)
 
 
 def time_limit(preset: EnvPreset) -> int | None:
@@ -58,10 +66,10 @@ def reward_vector(preset: EnvPreset, reward, info: dict) -> np.ndarray:
 class VectorRewardEnv:
     """N copies of one preset, reset in the same step as they finish."""
 
-    def __init__(self, preset: EnvPreset, num_envs: int):
+    def __init__(self, preset: EnvPreset, num_envs: int, pixels: bool = False):
         self.preset = preset
         self.num_envs = num_envs
-        self._wrapped = [make_single_env(preset) for _ in range(num_envs)]
+        self._wrapped = [make_single_env(preset, pixels) for _ in range(num_envs)]
         self._envs = [env.unwrapped for env in self._wrapped]
         spec = self._wrapped[0].spec
         self.time_limit = None if spec is None else spec.max_episode_steps
@@ -71,6 +79,10 @@ class VectorRewardEnv:
         self.n_objectives = preset.n_objectives
         self._obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
         self.tracker = EpisodeTracker(num_envs, self.n_objectives)
+
+    def observe(self, i: int, obs: np.ndarray, new_episode: bool) -> np.ndarray:
+        """Copy i's observation as the policy sees it (here: the state, flattened)."""
+        return np.ravel(obs)
 
     @property
     def obs_dim(self) -> int:
@@ -83,7 +95,7 @@ class VectorRewardEnv:
     def reset(self, seed: int | None = None) -> np.ndarray:
         for i, env in enumerate(self._envs):
             obs, _ = env.reset(seed=None if seed is None else seed + i)
-            self._obs[i] = np.ravel(obs)
+            self._obs[i] = self.observe(i, obs, new_episode=True)
         self.tracker.clear()
         return self._obs.copy()
 
@@ -100,10 +112,12 @@ class VectorRewardEnv:
             scalar[i] = float(np.sum(np.asarray(r)))  # MO-Gymnasium's reward is the vector
             terminated[i] = bool(term)
             truncated[i] |= bool(trunc)
-            final_obs[i] = np.ravel(obs)
+            final_obs[i] = self.observe(i, obs, new_episode=False)
             if terminated[i] or truncated[i]:
                 obs, _ = env.reset()
-            self._obs[i] = np.ravel(obs)
+                self._obs[i] = self.observe(i, obs, new_episode=True)
+            else:
+                self._obs[i] = final_obs[i]
         episodes = self.tracker.record(rewards, scalar, terminated, truncated)
         return StepResult(
             self._obs.copy(), rewards, scalar, terminated, truncated, final_obs, episodes
@@ -164,3 +178,29 @@ def _set_single_env_state(base: Any, state: dict) -> None:
         mujoco.mj_setState(base.model, base.data, np.asarray(state["mujoco"]), spec)
         base.data.xpos[:] = np.asarray(state["xpos"])
         base.data.xipos[:] = np.asarray(state["xipos"])
+
+
+class PixelVectorEnv(VectorRewardEnv):
+    """The sync engine on rendered frames: each copy's observation is its last
+    ``frame_stack`` 84x84 RGB frames from the tracking camera, channel-first and
+    flattened (values 0..255; the learner scales them to [0, 1]). The frames in
+    ``observations`` are the frame stacks' state, so a checkpoint restores them."""
+
+    def __init__(self, preset: EnvPreset, num_envs: int, frame_stack: int):
+        from v2f_cli.envs import pixels
+
+        self.frame_stack = frame_stack
+        super().__init__(preset, num_envs, pixels=True)
+        size = pixels.FRAME_SIZE
+        self.single_observation_space = gym.spaces.Box(
+            0, 255, (frame_stack * pixels.CHANNELS, size, size), np.uint8
+        )
+        self._obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
+
+    def observe(self, i: int, obs: np.ndarray, new_episode: bool) -> np.ndarray:
+        from v2f_cli.envs import pixels
+
+        frame = self._envs[i].render()
+        if new_episode:
+            return pixels.first_stack(frame, self.frame_stack)
+        return pixels.next_stack(self._obs[i], frame, self.frame_stack)

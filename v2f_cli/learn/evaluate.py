@@ -53,8 +53,14 @@ def run_episodes(
     seed: int,
     on_episode: Callable[[EpisodeResult], None] | None = None,
 ) -> list[EpisodeResult]:
-    """Play ``episodes`` deterministic episodes; episode k is seeded with ``seed + k``."""
-    env = make_single_env(preset)
+    """Play ``episodes`` deterministic episodes; episode k is seeded with ``seed + k``.
+    A pixel policy sees the rendered frames it was trained on."""
+    if policy.pixels:
+        from v2f_cli.envs.pixels import require_rendering
+
+        require_rendering(preset)
+    env = make_single_env(preset, pixels=policy.pixels)
+    see = _frames(env, policy.frame_stack) if policy.pixels else _state
     space = env.action_space
     if not isinstance(space, gym.spaces.Box):
         raise ValueError(f"{preset.name}: the actor needs a Box action space")
@@ -66,15 +72,17 @@ def run_episodes(
     try:
         for k in range(episodes):
             obs, reset_info = env.reset(seed=seed + k)
+            seen = see(obs, None)
             env.action_space.seed(seed + k)
             if meter is not None:
                 meter.reset(reset_info)
             returns = np.zeros(preset.n_objectives)
             scalar, length = 0.0, 0
             while True:
-                action = policy.act(np.ravel(obs)[None, :])[0]
+                action = policy.act(seen[None, :])[0]
                 action = np.clip(action, low, high).reshape(space.shape)
                 obs, reward, terminated, truncated, info = env.step(action)
+                seen = see(obs, seen)
                 returns += reward_vector(preset, reward, info)
                 if meter is not None:
                     meter.step(info)
@@ -91,6 +99,26 @@ def run_episodes(
         torch.set_num_threads(threads)
         env.close()
     return results
+
+
+See = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
+
+
+def _state(obs: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
+    return np.ravel(obs)
+
+
+def _frames(env: gym.Env, frame_stack: int) -> See:
+    """What a pixel policy sees after each reset (``previous`` None) and step."""
+    from v2f_cli.envs.pixels import first_stack, next_stack
+
+    def see(obs: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
+        frame = env.render()
+        if previous is None:
+            return first_stack(frame, frame_stack)
+        return next_stack(previous, frame, frame_stack)
+
+    return see
 
 
 def summarize(

@@ -143,3 +143,40 @@ def discounted_return_std(
         rms.update(returns)
         returns[d[t]] = 0.0
     return np.sqrt(rms.var + eps)
+
+
+class PixelScaling:
+    """Pixel observations' normalisation: values 0..255 scaled to [0, 1], nothing learned.
+
+    It has :class:`ObsNormalizer`'s interface and travels the same way (in checkpoints
+    and snapshots, ``state_dict`` with ``kind = "scale"``), so a snapshot says how its
+    policy's inputs were prepared whichever kind it holds.
+    """
+
+    kind = "scale"
+
+    def __init__(self, scale: float = 1.0 / 255.0):
+        self.scale = float(scale)
+        self.frozen = True  # there are no statistics to update
+
+    def freeze(self) -> None:
+        pass
+
+    def normalize(self, obs: Any, update: bool) -> np.ndarray:
+        return (np.asarray(obs, dtype=np.float32) * np.float32(self.scale)).astype(np.float32)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "scale": self.scale}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state.get("kind") != self.kind:
+            raise ValueError(f"not pixel scaling: {state}")
+        self.scale = float(state["scale"])
+
+
+def normalizer_from_state(state: dict[str, Any], obs_dim: int) -> ObsNormalizer | PixelScaling:
+    """The normaliser a checkpoint's or snapshot's ``obs_norm`` entry describes."""
+    norm: ObsNormalizer | PixelScaling
+    norm = PixelScaling() if state.get("kind") == PixelScaling.kind else ObsNormalizer(obs_dim)
+    norm.load_state_dict(state)
+    return norm

@@ -23,7 +23,7 @@ import torch
 
 from v2f_cli.config import PPOConfig
 from v2f_cli.learn.gae import scalarize
-from v2f_cli.learn.networks import ActorCritic
+from v2f_cli.learn.model_spec import Network
 from v2f_cli.learn.records import PPOStats
 
 
@@ -103,13 +103,13 @@ def _check_finite_params(model: torch.nn.Module) -> None:
             raise NonFiniteError(f"parameter {name}")
 
 
-def make_optimizer(model: ActorCritic, cfg: PPOConfig) -> torch.optim.Adam:
+def make_optimizer(model: Network, cfg: PPOConfig) -> torch.optim.Adam:
     """Adam over all of the model's parameters with ``cfg.lr`` and ``cfg.adam_eps``."""
     return torch.optim.Adam(model.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
 
 
 def ppo_update(
-    model: ActorCritic,
+    model: Network,
     optimizer: torch.optim.Optimizer,
     batch: RolloutBatch,
     weight: torch.Tensor,
@@ -224,7 +224,7 @@ def ppo_update(
     return PPOUpdate(stats, applied, early_stopped)
 
 
-def _clip_gradients(model: ActorCritic, cfg: PPOConfig) -> float:
+def _clip_gradients(model: Network, cfg: PPOConfig) -> float:
     """Clip as configured and return the total gradient norm before clipping."""
     max_norm = math.inf if cfg.max_grad_norm is None else cfg.max_grad_norm
     if cfg.grad_clip == "joint":

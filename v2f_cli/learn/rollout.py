@@ -15,8 +15,8 @@ import numpy as np
 import torch
 
 from v2f_cli.envs.interface import Episode, VectorEnv
-from v2f_cli.learn.networks import ActorCritic
-from v2f_cli.learn.normalize import ObsNormalizer
+from v2f_cli.learn.model_spec import Network
+from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling
 
 
 @dataclass
@@ -38,10 +38,13 @@ class RolloutCollector:
     def __init__(
         self,
         env: VectorEnv,
-        obs_norm: ObsNormalizer | None,
+        obs_norm: ObsNormalizer | PixelScaling | None,
         num_steps: int,
+        device: torch.device | None = None,
     ):
         self.env = env
+        # Where the network runs; the buffers stay on the CPU (GAE and logs read them).
+        self.device = torch.device("cpu") if device is None else device
         self.obs_norm = obs_norm
         self.num_steps = num_steps
         n, i = env.num_envs, env.n_objectives
@@ -80,7 +83,7 @@ class RolloutCollector:
         return self.obs_norm.normalize(obs, update=update)
 
     @torch.no_grad()
-    def collect(self, model: ActorCritic, scales: np.ndarray | None) -> Rollout:
+    def collect(self, model: Network, scales: np.ndarray | None) -> Rollout:
         """Run the current policy for T steps. ``scales=None`` stores raw rewards.
 
         Per step only the actor's mean runs (to sample the action). The policy
@@ -98,9 +101,10 @@ class RolloutCollector:
             raise RuntimeError("start() or resume() the collector before collecting")
         obs = self._normalize(self.obs, update=not self.obs_counted)
         self.obs_counted = True
+        on = self.device
         for t in range(t_steps):
             obs_t = torch.from_numpy(obs)
-            action = model.act(obs_t)
+            action = model.act(obs_t.to(on)).cpu()
             b.obs[t] = obs_t
             b.actions[t] = action
             # The env sees actions clipped to its box; PPO keeps the sampled ones.
@@ -116,15 +120,16 @@ class RolloutCollector:
             episodes.extend(res.episodes)
             obs = self._normalize(res.obs, update=True)
         self.obs = res.obs
-        flat_obs = b.obs.view(t_steps * n, -1)
-        flat_actions = b.actions.view(t_steps * n, -1)
-        b.logprobs.copy_(model.dist(flat_obs).log_prob(flat_actions).sum(-1).view(t_steps, n))
+        flat_obs = b.obs.view(t_steps * n, -1).to(on)
+        flat_actions = b.actions.view(t_steps * n, -1).to(on)
+        logprobs = model.dist(flat_obs).log_prob(flat_actions).sum(-1)
+        b.logprobs.copy_(logprobs.view(t_steps, n))
         b.values.copy_(model.value(flat_obs).view(t_steps, n, -1))
         b.next_values[:-1] = b.values[1:]
-        b.next_values[-1] = model.value(torch.from_numpy(obs))
+        b.next_values[-1] = model.value(torch.from_numpy(obs).to(on)).cpu()
         if cut_obs:
             # A truncated copy bootstraps from its true final observation.
-            final_values = model.value(torch.from_numpy(np.concatenate(cut_obs)))
+            final_values = model.value(torch.from_numpy(np.concatenate(cut_obs)).to(on)).cpu()
             k = 0
             for t, cut in cut_at:
                 b.next_values[t, torch.from_numpy(cut)] = final_values[k : k + len(cut)]

@@ -23,6 +23,7 @@ from v2f_cli.envs.engine import resolve_engine
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import StorageError, UserError
+from v2f_cli.learn.device import resolve_device
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
@@ -74,6 +75,12 @@ def validate_for_preset(cfg: TrainConfig) -> EnvPreset:
         raise UserError("objective_scales must all be positive")
     _check_action_space(preset)
     preference_weights(preset, cfg.prefer)
+    resolve_engine(cfg.engine, preset, cfg.obs)
+    resolve_device(cfg.device)
+    if cfg.obs == "pixels":
+        from v2f_cli.envs.pixels import require_rendering
+
+        require_rendering(preset)
     return preset
 
 
@@ -97,8 +104,13 @@ def _check_action_space(preset) -> None:
 
 def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
     preset = validate_for_preset(cfg)
-    # The record names the engine that ran, not "auto": a resume must use the same one.
-    cfg = cfg.model_copy(update={"engine": resolve_engine(cfg.engine, preset)})
+    # The record names the engine and device that ran, not "auto": a resume uses them.
+    cfg = cfg.model_copy(
+        update={
+            "engine": resolve_engine(cfg.engine, preset, cfg.obs),
+            "device": resolve_device(cfg.device),
+        }
+    )
     folder, _ = create_run(
         runs_dir,
         {
@@ -128,8 +140,10 @@ def reopen_run(folder: RunFolder) -> Trainer:
         remove_quietly(leftover)
     # Records from before the engine setting existed were stepped by the sync engine,
     # and the subproc engine (removed) was bit-identical to sync and read its checkpoints;
-    # records from before policy reuse carried the one actor over (reuse = last).
-    config = {"engine": "sync", "reuse": "last"} | record.config
+    # records from before policy reuse carried the one actor over (reuse = last), and
+    # records from before these settings had no refinement and trained on the CPU.
+    before = {"engine": "sync", "reuse": "last", "refine_share": 0.0, "device": "cpu"}
+    config = before | record.config
     if config["engine"] == "subproc":
         config["engine"] = "sync"
     try:

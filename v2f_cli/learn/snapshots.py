@@ -15,18 +15,29 @@ import numpy as np
 import torch
 
 from v2f_cli.errors import UserError
-from v2f_cli.learn.networks import ActorCritic
-from v2f_cli.learn.normalize import ObsNormalizer
+from v2f_cli.learn.model_spec import Network, build_network
+from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, normalizer_from_state
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
+
+Normalizer = ObsNormalizer | PixelScaling
 
 
 @dataclass
 class Policy:
     """A replayable policy: deterministic actions from raw observations."""
 
-    model: ActorCritic
-    obs_norm: ObsNormalizer | None
+    model: Network
+    obs_norm: Normalizer | None
     meta: dict
+
+    @property
+    def pixels(self) -> bool:
+        """It acts on rendered frames (``--obs pixels``), not on the state vector."""
+        return self.meta["network"].get("obs") == "pixels"
+
+    @property
+    def frame_stack(self) -> int:
+        return int(self.meta["network"].get("frame_stack", 1))
 
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -37,26 +48,21 @@ class Policy:
 
 
 def save_snapshot(
-    path: Path, model: ActorCritic, obs_norm: ObsNormalizer | None, meta: dict
+    path: Path, model: Network, obs_norm: Normalizer | None, meta: dict, network: dict
 ) -> None:
+    """The weights (on the CPU, wherever they trained), the observation normalisation
+    and ``network``, the spec :func:`~v2f_cli.learn.model_spec.build_network` rebuilds."""
     full = dict(meta)
     full["obs_norm"] = None if obs_norm is None else obs_norm.state_dict()
-    full["network"] = {
-        "obs_dim": model.obs_dim,
-        "act_dim": model.act_dim,
-        "n_objectives": model.n_objectives,
-        "critic": model.critic_kind,
-        "hidden": list(meta["hidden"]),
-    }
-    save_checkpoint(path, {"model": model.state_dict()}, full)
+    full["network"] = network
+    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    save_checkpoint(path, {"model": state}, full)
 
 
 def load_snapshot(path: Path) -> Policy:
     tensors, meta = load_checkpoint(path)
     net = meta["network"]
-    model = ActorCritic(
-        net["obs_dim"], net["act_dim"], net["n_objectives"], net["hidden"], net["critic"]
-    )
+    model = build_network(net)
     try:
         model.load_state_dict(tensors["model"])
     except (KeyError, RuntimeError) as err:
@@ -64,7 +70,6 @@ def load_snapshot(path: Path) -> Policy:
     model.eval()
     obs_norm = None
     if meta.get("obs_norm") is not None:
-        obs_norm = ObsNormalizer(net["obs_dim"])
-        obs_norm.load_state_dict(meta["obs_norm"])
+        obs_norm = normalizer_from_state(meta["obs_norm"], net["obs_dim"])
         obs_norm.freeze()
     return Policy(model, obs_norm, meta)

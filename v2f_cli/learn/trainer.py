@@ -27,15 +27,16 @@ from v2f_cli.envs.interface import Episode
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.learn import records as rec
+from v2f_cli.learn.device import resolve_device
 from v2f_cli.learn.gae import per_objective_gae
 from v2f_cli.learn.methods import method_of
-from v2f_cli.learn.networks import ActorCritic
-from v2f_cli.learn.normalize import ObsNormalizer, discounted_return_std
+from v2f_cli.learn.model_spec import build_network, network_spec
+from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, discounted_return_std
 from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
 from v2f_cli.learn.schedule import Segment
 from v2f_cli.learn.selection import best_member, rank_members
-from v2f_cli.learn.snapshots import save_snapshot
+from v2f_cli.learn.snapshots import Normalizer, save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.run_record import (
@@ -90,14 +91,22 @@ class Trainer:
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)
-        self.env = make_vector_env(preset, cfg.num_envs, cfg.engine, cfg.engine_workers)
+        self.device = torch.device(resolve_device(cfg.device))
+        self.env = make_vector_env(
+            preset, cfg.num_envs, cfg.engine, cfg.engine_workers, cfg.obs, cfg.frame_stack
+        )
         obs_dim = self.env.obs_dim
         act_dim = int(np.prod(self.env.single_action_space.shape))
         self.n = preset.n_objectives
-        self.model = ActorCritic(obs_dim, act_dim, self.n, tuple(cfg.hidden), cfg.critic)
+        self.network = network_spec(cfg, obs_dim, act_dim, self.n)
+        self.model = build_network(self.network).to(self.device)
         self.optimizer = make_optimizer(self.model, cfg.ppo)
-        self.obs_norm = ObsNormalizer(obs_dim) if cfg.obs_norm else None
-        self.collector = RolloutCollector(self.env, self.obs_norm, cfg.num_steps)
+        self.obs_norm: Normalizer | None = None
+        if cfg.obs == "pixels":  # frames are scaled to [0, 1], not standardised
+            self.obs_norm = PixelScaling()
+        elif cfg.obs_norm:
+            self.obs_norm = ObsNormalizer(obs_dim)
+        self.collector = RolloutCollector(self.env, self.obs_norm, cfg.num_steps, self.device)
         self.scales = None if cfg.objective_scales is None else np.asarray(cfg.objective_scales)
         self.schedule = method_of(cfg.algo).schedule(cfg, preset)
         self.preference = preference_weights(preset, cfg.prefer)
@@ -188,7 +197,7 @@ class Trainer:
         if snapshot is None or snapshot == self.policy_source:
             return  # nothing to switch to, or the model is that member already
         tensors, meta = load_checkpoint(self.folder.policies / f"{snapshot}.pt")
-        self.model.load_state_dict(tensors["model"])
+        self.model.load_state_dict(tensors["model"])  # onto the model's device
         if self.obs_norm is not None:
             self.obs_norm.load_state_dict(meta["obs_norm"])
         self.optimizer = make_optimizer(self.model, self.cfg.ppo)
@@ -245,13 +254,14 @@ class Trainer:
 
     def update(self, rollout: Rollout, adv: torch.Tensor, ret: torch.Tensor) -> rec.PPOStats:
         torch.set_num_threads(self.cfg.torch_threads)
+        on = self.device
         batch = RolloutBatch(
-            obs=rollout.obs.flatten(0, 1),
-            actions=rollout.actions.flatten(0, 1),
-            logprobs=rollout.logprobs.flatten(),
-            advantages=adv.flatten(0, 1),
-            returns=ret.flatten(0, 1),
-            values=rollout.values.flatten(0, 1),
+            obs=rollout.obs.flatten(0, 1).to(on),
+            actions=rollout.actions.flatten(0, 1).to(on),
+            logprobs=rollout.logprobs.flatten().to(on),
+            advantages=adv.flatten(0, 1).to(on),
+            returns=ret.flatten(0, 1).to(on),
+            values=rollout.values.flatten(0, 1).to(on),
         )
         weight = torch.as_tensor(self.weight, dtype=torch.float32)
         self.policy_source = None
@@ -346,9 +356,11 @@ class Trainer:
             "objective_scales": self.fixed_scales.tolist(),
             "measured_raw": None if raw is None else raw.tolist(),
             "measured": None if value is None else value.tolist(),
-            "hidden": list(self.cfg.hidden),
+            "hidden": list(self.network["hidden"]),
         }
-        save_snapshot(self.folder.policies / f"{name}.pt", self.model, self.obs_norm, meta)
+        save_snapshot(
+            self.folder.policies / f"{name}.pt", self.model, self.obs_norm, meta, self.network
+        )
         if name not in self.snapshots:
             self.snapshots.append(name)
 
@@ -411,7 +423,7 @@ class Trainer:
 
     def save_checkpoint(self) -> None:
         tensors = {
-            "model": self.model.state_dict(),
+            "model": {k: v.detach().cpu() for k, v in self.model.state_dict().items()},
             "optimizer": self.optimizer.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "minibatch_rng": self.gen.get_state(),
@@ -454,7 +466,7 @@ class Trainer:
     def restore(self) -> None:
         tensors, meta = load_checkpoint(self.folder.last_checkpoint)
         self.model.load_state_dict(tensors["model"])
-        self.optimizer.load_state_dict(tensors["optimizer"])
+        self.optimizer.load_state_dict(tensors["optimizer"])  # moved to the params' device
         torch.set_rng_state(tensors["torch_rng"])
         self.gen.set_state(tensors["minibatch_rng"])
         self.iteration = meta["iteration"]
