@@ -11,7 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench import bench_aols, bench_ccs, bench_log, bench_startup, bench_sweep
+from bench import bench_aols, bench_ccs, bench_log, bench_pixels, bench_startup, bench_sweep
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -40,6 +40,8 @@ def main(argv: list[str] | None = None) -> None:
     bench_log.main((["--iterations", "30"] if quick else []) + to("log.json"))
     print("\n== v2f sweep on Ray: start-up, and 4 trials as a sweep against one by one ==")
     bench_sweep.main((["--quick"] if quick else []) + to("sweep.json"))
+    print("\n== --obs pixels: rendering at 84x84 and training from frames ==")
+    bench_pixels.main((["--quick"] if quick else []) + to("pixels.json"))
     if quick:
         print(f"\nquick results in {out}")
 
