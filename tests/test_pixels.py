@@ -95,6 +95,10 @@ def test_pixel_mistakes_are_one_line_and_exit_2(tmp_path):
     assert "sync engine" in line
     line = one_error_line(runner.invoke(app, ["train", "toy", "--frame-stack", "4", *runs]))
     assert "--obs pixels" in line
+    line = one_error_line(
+        runner.invoke(app, ["train", "mo:mo-mountaincarcontinuous-v0", "--obs", "pixels", *runs])
+    )
+    assert "is not a MuJoCo env" in line
     if not torch.cuda.is_available():
         line = one_error_line(runner.invoke(app, ["train", "toy", "--device", "cuda", *runs]))
         assert "sees no CUDA device" in line and "--device cpu" in line
@@ -167,5 +171,6 @@ def test_a_tiny_pixel_run_trains_evaluates_and_resumes(short_ant, tmp_path):
     assert result.exit_code == 0, result.output
     evaluated = json.loads(result.stdout)["results"]
     assert evaluated and all(e["lengths"] == [20] and len(e["mean"]) == 4 for e in evaluated)
-    result = runner.invoke(app, ["explain", record.id, "--episodes", "1", *runs])
-    assert result.exit_code == 0, result.output
+    for command in (["explain", record.id], ["ccs", record.id], ["compare", "PPO_CCS"]):
+        result = runner.invoke(app, [*command, "--episodes", "1", *runs])
+        assert result.exit_code == 0, result.output
