@@ -4,6 +4,7 @@ trains the selected member outside S, and that runs with it stay seeded and resu
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -117,6 +118,7 @@ def test_explain_ccs_and_compare_name_the_refined_policy(tmp_path):
         + ["--runs-dir", str(runs)],
     )
     assert result.exit_code == 0, result.output
+    assert re.search(r"│ refined( \(selected\))? +│ final: seg\d{3}", result.output)  # its row
     (run,) = [p.name for p in runs.iterdir()]
     summary = json.loads((runs / run / "run.json").read_text())["summary"]
     refined = summary["refined"]

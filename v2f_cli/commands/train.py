@@ -69,6 +69,14 @@ def summary_table(record, folder_path) -> Table:
             )
         if s.delta_r is not None:
             table.add_row("final Delta_r", f"{s.delta_r:.4f}")
+    if s.refined is not None:
+        r = s.refined
+        mark = " (selected)" if r.snapshot == s.selected else ""
+        table.add_row(
+            f"refined{mark}",
+            f"{r.snapshot}: {r.start or 'the policy as it was'} + {r.steps:,} steps under "
+            f"--prefer; returns {_fmt(r.raw)}  U {r.utility:.2f}",
+        )
     if s.selected:
         table.add_row("selected policy", s.selected)
     table.add_row("folder", str(folder_path))
