@@ -55,6 +55,20 @@ def run_figures(record, results: dict[str, EvalResult], scale: FrontScale) -> di
         if forward is not None and r.length_mean >= SURVIVES
     ]
     selected = results[str(record.summary.selected)]
+    refined = record.summary.refined
+    ccs_only = None
+    if refined is not None:  # the refined policy is reported beside S: figures without it
+        members = [results[m] for m in record.summary.ccs_snapshots]
+        quality_ccs = front_quality(np.array([r.mean for r in members]), scale)
+        walking = [
+            r.mean[forward] for r in members if forward is not None and r.length_mean >= SURVIVES
+        ]
+        ccs_only = {
+            "hypervolume": quality_ccs.hypervolume,
+            "expected_utility": quality_ccs.expected_utility,
+            "best_surviving_rfor": max(walking) if walking else None,
+            "refined_from": refined.start,
+        }
     return {
         "run": record.id,
         "label": record.label,
@@ -67,6 +81,7 @@ def run_figures(record, results: dict[str, EvalResult], scale: FrontScale) -> di
         "best_surviving_rfor": max(walkers) if walkers else None,
         "has_ccs": method_of(record.algo).has_ccs,
         "delta_r": record.summary.delta_r,
+        "ccs_only": ccs_only,
     }
 
 
