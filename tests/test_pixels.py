@@ -44,8 +44,10 @@ def test_the_network_has_table_iis_shapes_for_84x84x3_and_8_actions():
     torso = {id(p) for p in net.torso.parameters()}
     assert torso <= {id(p) for p in net.actor_parameters()}
     assert not torso & {id(p) for p in net.critic_parameters()}
-    hidden = PixelActorCritic(6, 84, 8, 4, hidden=[256])
+    assert sum(isinstance(m, torch.nn.ReLU) for m in net.torso) == 2
+    hidden = PixelActorCritic(6, 84, 8, 4, hidden=[256], activation="tanh")
     assert hidden.policy_head.weight.shape == (8, 256) and hidden.obs_dim == 6 * 84 * 84
+    assert sum(isinstance(m, torch.nn.Tanh) for m in hidden.torso) == 3
 
 
 def test_passes_without_gradients_are_chunked_to_the_same_numbers(monkeypatch):

@@ -140,6 +140,10 @@ class TrainConfig(BaseModel):
             "empty, as in Table II: the heads read the flattened features directly."
         ),
     )
+    pixel_activation: Literal["relu", "tanh"] = Field(
+        "relu",
+        description="Pixels: the activation after each convolution and hidden layer.",
+    )
     device: Literal["auto", "cpu", "cuda"] = Field(
         "auto",
         description=(
@@ -217,8 +221,9 @@ class TrainConfig(BaseModel):
             self.objective = "env"
         if self.algo == "ppo-ccs" and self.objective is not None:
             raise ValueError("--objective is for --algo ppo; ppo-ccs trains every objective")
-        if self.obs == "state" and (self.frame_stack != 1 or self.pixel_hidden):
-            raise ValueError("frame_stack and pixel_hidden are for --obs pixels")
+        pixel_settings = self.frame_stack != 1 or self.pixel_hidden
+        if self.obs == "state" and (pixel_settings or self.pixel_activation != "relu"):
+            raise ValueError("frame_stack and the pixel_ settings are for --obs pixels")
         if self.algo == "ppo" and self.refine_share > 0:
             raise ValueError("refine_share is for --algo ppo-ccs; ppo trains one weight already")
         return self

@@ -6,7 +6,8 @@ Table II: two convolutions of 4x4 kernels, 32 channels and stride 2, then FC8 (t
 torso gives 32 x 19 x 19 = 11,552 features. What the table leaves open, and v2f's
 choice (docs/METHOD.md):
 
-- activations: ReLU after each convolution (and each optional hidden layer);
+- activations: ReLU after each convolution and each optional hidden layer
+  (``pixel_activation = "tanh"`` in a config file for tanh);
 - no hidden layer before the heads unless ``pixel_hidden`` names some;
 - the policy's log std is a state-independent parameter, as in the state network;
 - the torso is shared by the actor and the critics, so both losses train it; for
@@ -29,7 +30,8 @@ from torch.distributions import Normal
 from v2f_cli.learn.networks import POLICY_HEAD_GAIN, VALUE_HEAD_GAIN
 
 KERNEL, STRIDE, CHANNELS = 4, 2, 32
-RELU_GAIN = math.sqrt(2.0)
+HIDDEN_GAIN = math.sqrt(2.0)
+ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
 #: Rows per forward pass when no gradient is needed (the rollout's batched pass over
 #: T x N frames): a 16,384-frame pass would need GBs for the first layer's output.
 NO_GRAD_CHUNK = 1024
@@ -59,6 +61,7 @@ class PixelActorCritic(nn.Module):
         act_dim: int,
         n_objectives: int,
         hidden: Sequence[int] = (),
+        activation: str = "relu",
         log_std_init: float = 0.0,
     ):
         super().__init__()
@@ -68,16 +71,20 @@ class PixelActorCritic(nn.Module):
         self.obs_dim = in_channels * size * size
         self.act_dim, self.n_objectives = act_dim, n_objectives
         self.hidden = list(hidden)
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+        self.activation = activation
+        act = ACTIVATIONS[activation]
         layers: list[nn.Module] = [
-            _init(nn.Conv2d(in_channels, CHANNELS, KERNEL, STRIDE), RELU_GAIN),
-            nn.ReLU(),
-            _init(nn.Conv2d(CHANNELS, CHANNELS, KERNEL, STRIDE), RELU_GAIN),
-            nn.ReLU(),
+            _init(nn.Conv2d(in_channels, CHANNELS, KERNEL, STRIDE), HIDDEN_GAIN),
+            act(),
+            _init(nn.Conv2d(CHANNELS, CHANNELS, KERNEL, STRIDE), HIDDEN_GAIN),
+            act(),
             nn.Flatten(),
         ]
         width = CHANNELS * conv_size(conv_size(size)) ** 2
         for h in hidden:
-            layers += [_init(nn.Linear(width, h), RELU_GAIN), nn.ReLU()]
+            layers += [_init(nn.Linear(width, h), HIDDEN_GAIN), act()]
             width = h
         self.torso = nn.Sequential(*layers)
         self.features = width

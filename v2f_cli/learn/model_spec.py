@@ -32,6 +32,7 @@ def network_spec(cfg: TrainConfig, obs_dim: int, act_dim: int, n_objectives: int
             "act_dim": act_dim,
             "n_objectives": n_objectives,
             "hidden": list(cfg.pixel_hidden),
+            "activation": cfg.pixel_activation,
         }
     return {
         "kind": "mlp",
@@ -48,7 +49,12 @@ def build_network(spec: dict[str, Any]) -> Network:
     """A freshly initialised network of ``spec`` (weights are loaded afterwards)."""
     if spec.get("kind", "mlp") == "cnn":
         return PixelActorCritic(
-            spec["in_channels"], spec["size"], spec["act_dim"], spec["n_objectives"], spec["hidden"]
+            spec["in_channels"],
+            spec["size"],
+            spec["act_dim"],
+            spec["n_objectives"],
+            spec["hidden"],
+            spec.get("activation", "relu"),
         )
     return ActorCritic(
         spec["obs_dim"], spec["act_dim"], spec["n_objectives"], spec["hidden"], spec["critic"]
