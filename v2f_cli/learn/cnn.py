@@ -25,9 +25,8 @@ from collections.abc import Sequence
 
 import torch
 from torch import nn
-from torch.distributions import Normal
 
-from v2f_cli.learn.networks import POLICY_HEAD_GAIN, VALUE_HEAD_GAIN
+from v2f_cli.learn.networks import POLICY_HEAD_GAIN, VALUE_HEAD_GAIN, GaussianActor
 
 KERNEL, STRIDE, CHANNELS = 4, 2, 32
 HIDDEN_GAIN = math.sqrt(2.0)
@@ -49,7 +48,7 @@ def _init(layer: nn.Conv2d | nn.Linear, gain: float) -> nn.Module:
     return layer
 
 
-class PixelActorCritic(nn.Module):
+class PixelActorCritic(GaussianActor):
     """Table II's network for ``in_channels`` x ``size`` x ``size`` frames."""
 
     critic_kind = "cnn"
@@ -110,22 +109,13 @@ class PixelActorCritic(nn.Module):
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         return self.value_head(self.encode(obs))
 
-    def _dist(self, mean: torch.Tensor) -> Normal:
-        return Normal(mean, self.actor_log_std.exp().expand_as(mean))
-
-    def dist(self, obs: torch.Tensor) -> Normal:
-        return self._dist(self.policy_head(self.encode(obs)))
-
-    def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
-        mean = self.policy_head(self.encode(obs))
-        if deterministic:
-            return mean
-        return torch.normal(mean.detach(), self.actor_log_std.detach().exp().expand_as(mean))
+    def action_mean(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.policy_head(self.encode(obs))
 
     def evaluate(
         self, obs: torch.Tensor, actions: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(logprob, entropy, values) with one torso pass for the policy and the values."""
         features = self.encode(obs)
-        d = self._dist(self.policy_head(features))
+        d = self.gaussian(self.policy_head(features))
         return d.log_prob(actions).sum(-1), d.entropy().sum(-1), self.value_head(features)

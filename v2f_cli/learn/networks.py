@@ -82,7 +82,44 @@ class BatchedMLPs(nn.Module):
         return h.squeeze(-1).transpose(0, 1).reshape(*lead, self.n)
 
 
-class ActorCritic(nn.Module):
+class GaussianActor(nn.Module):
+    """The policy both networks share: a diagonal Gaussian around ``action_mean(obs)``
+    with a state-independent log std. Subclasses give ``action_mean``, ``value`` and
+    the ``actor_log_std`` parameter."""
+
+    actor_log_std: nn.Parameter
+
+    def action_mean(self, obs: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def gaussian(self, mean: torch.Tensor) -> Normal:
+        return Normal(mean, self.actor_log_std.exp().expand_as(mean))
+
+    def dist(self, obs: torch.Tensor) -> Normal:
+        """The policy at each observation, a Normal with batch shape (B, A)."""
+        return self.gaussian(self.action_mean(obs))
+
+    def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+        """Actions (B, A): the mean if ``deterministic``, else a sample."""
+        mean = self.action_mean(obs)
+        if deterministic:
+            return mean
+        # The draw Normal(mean, std).sample() makes, without building (and
+        # validating) a distribution object at every rollout step.
+        return torch.normal(mean.detach(), self.actor_log_std.detach().exp().expand_as(mean))
+
+    def evaluate(
+        self, obs: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """For the update: (logprob (B,), entropy (B,), value (B, I)) of given actions."""
+        d = self.dist(obs)
+        return d.log_prob(actions).sum(-1), d.entropy().sum(-1), self.value(obs)
+
+
+class ActorCritic(GaussianActor):
     """Diagonal Gaussian actor with a state-independent log std, and I critics.
 
     Args:
@@ -132,23 +169,5 @@ class ActorCritic(nn.Module):
         """V_1..V_I of each observation: (B, D) -> (B, I)."""
         return self.critic(obs)
 
-    def dist(self, obs: torch.Tensor) -> Normal:
-        """The policy at each observation, a Normal with batch shape (B, A)."""
-        mean = self.actor_mean(obs)
-        return Normal(mean, self.actor_log_std.exp().expand_as(mean))
-
-    def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
-        """Actions (B, A): the mean if ``deterministic``, else a sample."""
-        mean = self.actor_mean(obs)
-        if deterministic:
-            return mean
-        # The draw Normal(mean, std).sample() makes, without building (and
-        # validating) a distribution object at every rollout step.
-        return torch.normal(mean.detach(), self.actor_log_std.detach().exp().expand_as(mean))
-
-    def evaluate(
-        self, obs: torch.Tensor, actions: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """For the update: (logprob (B,), entropy (B,), value (B, I)) of given actions."""
-        d = self.dist(obs)
-        return d.log_prob(actions).sum(-1), d.entropy().sum(-1), self.value(obs)
+    def action_mean(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.actor_mean(obs)
