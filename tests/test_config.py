@@ -120,3 +120,14 @@ def test_the_shipped_paper_config_is_one_option_away(tmp_path, monkeypatch):
     assert load_config_file(Path("paper")) == {"seed": 7}
     with pytest.raises(UserError, match="shipped configs: paper"):
         load_config_file(Path("no-such-config"))
+
+
+def test_the_shipped_zoo_refine_config_is_the_measured_setup(tmp_path, monkeypatch):
+    from v2f_cli.config import load_config_file
+
+    monkeypatch.chdir(tmp_path)
+    cfg = build_config(load_config_file(Path("zoo-refine")) | {"env": "ant"})
+    # RL Zoo's shape: 2048 samples per update in minibatches of 64, and the refinement
+    assert (cfg.num_envs, cfg.num_steps, cfg.batch_size // cfg.ppo.num_minibatches) == (1, 2048, 64)
+    assert cfg.refine_share == 0.5 and cfg.reuse == "best"
+    assert cfg.refine_share != TrainConfig().refine_share  # not the default
