@@ -58,7 +58,10 @@ if SLIDER not in gym.registry:
 
 
 class Constant:
-    """A policy that always asks for the same speed."""
+    """A policy that always asks for the same speed (from the state vector)."""
+
+    pixels = False
+    frame_stack = 1
 
     def __init__(self, speed: float):
         self.speed = speed
