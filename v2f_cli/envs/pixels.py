@@ -137,11 +137,20 @@ def _probe(preset: EnvPreset) -> str | None:
     return None
 
 
+#: Presets that passed both checks in this process: evaluating each policy of a run
+#: would otherwise build (and render) a throwaway env per policy just to check again.
+_renders: set[str] = set()
+
+
 def require_rendering(preset: EnvPreset) -> None:
+    """A UserError unless ``preset`` is a MuJoCo env with the camera and frames render."""
+    if preset.name in _renders:
+        return
     check_pixel_preset(preset)
     problem = rendering_problem(preset)
     if problem is not None:
         raise UserError(problem)
+    _renders.add(preset.name)
 
 
 def channel_first(frame: Any) -> np.ndarray:

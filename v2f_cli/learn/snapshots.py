@@ -55,8 +55,12 @@ def save_snapshot(
     full = dict(meta)
     full["obs_norm"] = None if obs_norm is None else obs_norm.state_dict()
     full["network"] = network
-    state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
-    save_checkpoint(path, {"model": state}, full)
+    save_checkpoint(path, {"model": cpu_state(model)}, full)
+
+
+def cpu_state(model: Network) -> dict:
+    """The model's weights as CPU tensors, wherever it trains, so they load anywhere."""
+    return {k: v.detach().cpu() for k, v in model.state_dict().items()}
 
 
 def load_snapshot(path: Path) -> Policy:

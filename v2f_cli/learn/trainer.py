@@ -36,7 +36,7 @@ from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
 from v2f_cli.learn.schedule import Segment
 from v2f_cli.learn.selection import best_member, rank_members
-from v2f_cli.learn.snapshots import Normalizer, save_snapshot
+from v2f_cli.learn.snapshots import Normalizer, cpu_state, save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.run_record import (
@@ -423,7 +423,7 @@ class Trainer:
 
     def save_checkpoint(self) -> None:
         tensors = {
-            "model": {k: v.detach().cpu() for k, v in self.model.state_dict().items()},
+            "model": cpu_state(self.model),
             "optimizer": self.optimizer.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "minibatch_rng": self.gen.get_state(),
