@@ -177,37 +177,34 @@ def trial_command(
     return [*base, trial.env, "--config", str(config_file.resolve()), *runs]
 
 
-def run_status(runs_dir: Path, run: str | None) -> str | None:
-    """The status run.json gives a trial's run (None: no run folder)."""
+def _run_json(runs_dir: Path, run: str | None) -> dict | None:
+    """A trial's run.json as data (None: no run folder yet)."""
     import json
 
     path = runs_dir / run / "run.json" if run else None
     if path is None or not path.is_file():
         return None
-    return str(json.loads(path.read_text()).get("status"))
+    return json.loads(path.read_text())
+
+
+def run_status(runs_dir: Path, run: str | None) -> str | None:
+    """The status run.json gives a trial's run (None: no run folder)."""
+    data = _run_json(runs_dir, run)
+    return None if data is None else str(data.get("status"))
 
 
 def run_pid(runs_dir: Path, run: str | None) -> int | None:
     """The pid of a trial's `v2f train`, where it trains on this machine."""
-    import json
-
-    path = runs_dir / run / "run.json" if run else None
-    if path is None or not path.is_file():
-        return None
-    data = json.loads(path.read_text())
-    if data.get("status") != "running" or data.get("host") != socket.gethostname():
+    data = _run_json(runs_dir, run)
+    if data is None or data.get("status") != "running" or data.get("host") != socket.gethostname():
         return None
     return int(data["pid"]) if data.get("pid") else None
 
 
 def run_host(runs_dir: Path, run: str | None) -> str | None:
     """The host a trial's run trains on (None: no run.json yet)."""
-    import json
-
-    path = runs_dir / run / "run.json" if run else None
-    if path is None or not path.is_file():
-        return None
-    return json.loads(path.read_text()).get("host")
+    data = _run_json(runs_dir, run)
+    return None if data is None else data.get("host")
 
 
 def to_do(record: SweepRecord, runs_dir: Path) -> list[TrialRecord]:
