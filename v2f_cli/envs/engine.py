@@ -1,5 +1,7 @@
-"""Pick the stepping engine: ``sync`` (one process) or ``envpool`` (EnvPool's native
-threads, for presets that have it); both are a :class:`~v2f_cli.envs.interface.VectorEnv`.
+"""Pick the stepping engine: ``sync`` (one process), ``envpool`` (EnvPool's native
+threads, for presets that have it) or ``envpool-async`` (the same pool, its copies
+stepped while Python picks the others' actions); each is a
+:class:`~v2f_cli.envs.interface.VectorEnv`.
 
 ``envpool`` steps the same dynamics as ``sync`` (checked step by step against
 Gymnasium) with its own reset-noise stream, so its runs are reproducible among
@@ -16,26 +18,32 @@ from v2f_cli.envs.interface import VectorEnv
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 
-Engine = Literal["auto", "sync", "envpool"]
+Engine = Literal["auto", "sync", "envpool", "envpool-async"]
+POOLED = ("envpool", "envpool-async")
 
 
-def resolve_engine(engine: str, preset: EnvPreset, obs: str = "state") -> str:
+def resolve_engine(engine: str, preset: EnvPreset, obs: str = "state", num_envs: int = 2) -> str:
     """The concrete engine for ``engine`` on ``preset``; a UserError if it cannot run.
     Pixel observations are rendered by the sync engine (EnvPool does not render)."""
     from v2f_cli.envs.pooled import envpool_mismatch
 
     if obs == "pixels":
-        if engine == "envpool":
+        if engine in POOLED:
             raise UserError("--obs pixels renders with the sync engine; use --engine sync or auto")
         return "sync"
     if engine == "auto":
         return "envpool" if preset.envpool is not None and envpool_mismatch() is None else "sync"
-    if engine == "envpool":
+    if engine in POOLED:
         if preset.envpool is None:
             raise UserError(f"env '{preset.name}' has no EnvPool version; use --engine sync")
         problem = envpool_mismatch()
         if problem is not None:
             raise UserError(problem)
+    if engine == "envpool-async" and num_envs < 2:
+        raise UserError(
+            "--engine envpool-async steps half the copies while the other half waits; "
+            "it needs --num-envs 2 or more (or use --engine envpool)"
+        )
     return engine
 
 
@@ -48,7 +56,7 @@ def make_vector_env(
     frame_stack: int = 1,
 ) -> VectorEnv:
     """The vector env of a concrete engine (``auto`` is resolved first)."""
-    engine = resolve_engine(engine, preset, obs)
+    engine = resolve_engine(engine, preset, obs, num_envs)
     if obs == "pixels":
         from v2f_cli.envs.vector import PixelVectorEnv
 
@@ -61,4 +69,8 @@ def make_vector_env(
         from v2f_cli.envs.pooled import EnvPoolVectorEnv
 
         return EnvPoolVectorEnv(preset, num_envs, threads)
-    raise ValueError(f"unknown engine {engine!r} (auto, sync or envpool)")
+    if engine == "envpool-async":
+        from v2f_cli.envs.pooled import PipelinedEnvPool
+
+        return PipelinedEnvPool(preset, num_envs, threads)
+    raise ValueError(f"unknown engine {engine!r} (auto, sync, envpool or envpool-async)")

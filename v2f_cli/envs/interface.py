@@ -96,20 +96,24 @@ class EpisodeTracker:
         scalar: np.ndarray,
         terminated: np.ndarray,
         truncated: np.ndarray,
+        ids: np.ndarray | None = None,
     ) -> list[Episode]:
-        """Add one step of every copy; the episodes that ended in it, with their totals."""
-        self.returns += rewards
-        self.scalar += scalar
-        self.length += 1
+        """Add one step of every copy, or of the copies ``ids`` (the arrays' rows, in
+        that order); the episodes that ended in it, with their totals."""
+        rows = np.arange(len(self.length)) if ids is None else np.asarray(ids)
+        self.returns[rows] += rewards
+        self.scalar[rows] += scalar
+        self.length[rows] += 1
         episodes = []
-        for i in np.flatnonzero(terminated | truncated):
+        for k in np.flatnonzero(terminated | truncated):
+            i = int(rows[k])
             episodes.append(
                 Episode(
-                    int(i),
+                    i,
                     self.returns[i].copy(),
                     float(self.scalar[i]),
                     int(self.length[i]),
-                    bool(terminated[i]),
+                    bool(terminated[k]),
                 )
             )
             self.returns[i] = 0.0

@@ -28,11 +28,12 @@ seeded from that count (the sync engine resumes bit for bit).
 from __future__ import annotations
 
 import importlib.util
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
-from v2f_cli.envs.interface import EpisodeTracker, StepResult
+from v2f_cli.envs.interface import Episode, EpisodeTracker, StepResult
 from v2f_cli.envs.presets import EnvPreset
 
 INSTALL_HINT = "install the 'fast' extra: pip install 'v2f[fast]'"
@@ -128,7 +129,8 @@ class EnvPoolVectorEnv:
         )
 
     def _keep(self, obs: np.ndarray) -> np.ndarray:
-        return obs.reshape(obs.shape[0], -1)[:, : self._obs_dim]
+        flat = int(np.prod(obs.shape[1:]))  # not -1: a batch may hold none of our copies
+        return obs.reshape(obs.shape[0], flat)[:, : self._obs_dim]
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Start every copy afresh; with a seed, copy i is seeded with seed + i."""
@@ -182,3 +184,186 @@ class EnvPoolVectorEnv:
 
     def close(self) -> None:
         self._pool = None
+
+
+@dataclass
+class Arrivals:
+    """What one EnvPool batch brought back for the learner's copies (spares dropped).
+
+    A stepped copy's fields follow :class:`StepResult` (``obs`` is its next
+    observation; no reset has happened yet). A copy whose reset was asked for
+    by :meth:`PipelinedEnvPool.send_resets` comes back in ``reset_ids`` with
+    its new episode's first observation.
+    """
+
+    step_ids: np.ndarray  # (K,) copies whose step came back
+    obs: np.ndarray  # (K, D) their next observations (the true last one where done)
+    rewards: np.ndarray  # (K, I)
+    scalar_rewards: np.ndarray  # (K,)
+    terminated: np.ndarray  # (K,) bool
+    truncated: np.ndarray  # (K,) bool, by v2f's time limit
+    episodes: list[Episode]
+    reset_ids: np.ndarray  # (R,) copies whose reset came back
+    reset_obs: np.ndarray  # (R, D)
+
+
+class PipelinedEnvPool(EnvPoolVectorEnv):
+    """The envpool engine in EnvPool's async mode: Python chooses one half of the
+    copies' actions while the C++ threads step the other half.
+
+    Each ``receive`` returns the first ``batch`` (= N // 2) operations to finish,
+    whichever copies they belong to, so copies drift apart in time; the caller
+    keeps each copy's own step count. EnvPool's ``recv`` blocks until ``batch``
+    results are in, so fewer than ``batch`` operations in flight would block for
+    ever (near a rollout's end, when finished copies wait for the next policy, or
+    after a reset of one copy). ``batch - 1`` spare copies, outside the learner's,
+    take a cheap reset whenever the count in flight is not a multiple of ``batch``;
+    their results are dropped. Copy i of the learner is still seeded with seed + i,
+    so its episodes are the ones the sync envpool engine gives it.
+    """
+
+    def __init__(self, preset: EnvPreset, num_envs: int, threads: int = 2):
+        if num_envs < 2:
+            raise ValueError("the pipelined envpool engine needs at least 2 copies")
+        self.batch = num_envs // 2
+        self.spares = np.arange(num_envs, num_envs + self.batch - 1, dtype=np.int32)
+        self.in_flight = 0
+        self._op = np.zeros(num_envs, np.int8)  # 0 idle, 1 step pending, 2 reset pending
+        super().__init__(preset, num_envs, threads)
+
+    def _make(self, seed: int):
+        import envpool
+
+        kwargs = dict(self.spec.kwargs)
+        kwargs["max_episode_steps"] = NO_TIME_LIMIT
+        return envpool.make(
+            self.spec.task_id,
+            env_type="gymnasium",
+            num_envs=self.num_envs + len(self.spares),
+            batch_size=self.batch,
+            num_threads=self.threads,
+            seed=seed % 2**31,
+            **kwargs,
+        )
+
+    # --- the pipeline --------------------------------------------------------------
+
+    def send_steps(self, ids: np.ndarray, actions: np.ndarray) -> None:
+        if (self._op[ids] != 0).any():
+            raise RuntimeError("a copy was sent a step while it still had one in flight")
+        self._pool.send(np.asarray(actions, dtype=self.single_action_space.dtype), ids)
+        self._op[ids] = 1
+        self.in_flight += len(ids)
+
+    def send_resets(self, ids: np.ndarray) -> None:
+        if len(ids) == 0:
+            return
+        if (self._op[ids] != 0).any():
+            raise RuntimeError("a copy was reset while it still had a step in flight")
+        self._pool._reset(np.asarray(ids, np.int32))
+        self._op[ids] = 2
+        self.in_flight += len(ids)
+
+    def busy(self) -> bool:
+        """Whether any learner copy has an operation in flight."""
+        return bool(self._op.any())
+
+    def receive(self) -> Arrivals:
+        """Wait for the next batch of finished operations."""
+        if not self.busy():
+            raise RuntimeError("receive() with nothing of the learner's in flight")
+        short = -self.in_flight % self.batch
+        if short:
+            self._pool._reset(self.spares[:short])
+            self.in_flight += short
+        obs, reward, terminated, _, info = self._pool.recv()
+        ids = np.asarray(info["env_id"])
+        self.in_flight -= len(ids)
+        obs = self._keep(obs)
+        rewards = np.column_stack([info[k] for k in self.info_keys]).astype(np.float64)
+        scalar = np.asarray(reward, np.float64)
+        terminated = np.asarray(terminated, bool)
+        if ids.max() >= self.num_envs:  # a spare's result: drop it
+            mine = ids < self.num_envs
+            ids, obs, rewards = ids[mine], obs[mine], rewards[mine]
+            scalar, terminated = scalar[mine], terminated[mine]
+        kind = self._op[ids]
+        self._op[ids] = 0
+        reset = kind == 2
+        if reset.any():
+            stepped = ~reset
+            r_ids, r_obs = ids[reset], obs[reset]
+            ids, obs, rewards = ids[stepped], obs[stepped], rewards[stepped]
+            scalar, terminated = scalar[stepped], terminated[stepped]
+        else:
+            r_ids, r_obs = ids[:0], obs[:0]
+        truncated = self.tracker.length[ids] + 1 >= self.time_limit
+        episodes = self.tracker.record(rewards, scalar, terminated, truncated, ids=ids)
+        obs = obs.astype(np.float32)
+        r_obs = r_obs.astype(np.float32)
+        self._obs[ids] = obs
+        self._obs[r_ids] = r_obs
+        return Arrivals(ids, obs, rewards, scalar, terminated, truncated, episodes, r_ids, r_obs)
+
+    def finish_rollout(self, num_steps: int) -> None:
+        """After a pipelined rollout of ``num_steps`` per copy: every copy is idle."""
+        self.drain()
+        self.steps += num_steps
+
+    def drain(self) -> None:
+        """Collect the spares' results still in flight (the learner's copies are idle)."""
+        if self.busy():
+            raise RuntimeError("drain() while a learner copy is still in flight")
+        while self.in_flight:
+            self._pool.recv()
+            self.in_flight -= self.batch
+
+    # --- the VectorEnv interface, on the same pool -----------------------------------
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None and (seed != self._seed or not self._needs_reset):
+            self._pool = self._make(seed)
+            self._seed = seed
+            self.steps = 0
+            self._op[:] = 0
+            self.in_flight = 0
+        self.settle()
+        self.send_resets(self._ids)
+        self.settle()
+        self._needs_reset = False
+        self.tracker.clear()
+        return self._obs.copy()
+
+    def settle(self) -> None:
+        """Wait until nothing is in flight, the learner's copies' results kept."""
+        while self.busy():
+            self.receive()
+        self.drain()
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """All copies one step, resets in the same step: :class:`EnvPoolVectorEnv`'s
+        result from the pipelined pool."""
+        if self._needs_reset:
+            raise RuntimeError("reset() the PipelinedEnvPool before stepping it")
+        n = self.num_envs
+        self.send_steps(self._ids, actions)
+        rewards = np.zeros((n, self.n_objectives))
+        scalar, final_obs = np.zeros(n), np.zeros((n, self._obs_dim), np.float32)
+        terminated, truncated = np.zeros(n, bool), np.zeros(n, bool)
+        episodes: list[Episode] = []
+        while self.busy():
+            got = self.receive()
+            ids = got.step_ids
+            rewards[ids], scalar[ids], final_obs[ids] = got.rewards, got.scalar_rewards, got.obs
+            terminated[ids], truncated[ids] = got.terminated, got.truncated
+            episodes.extend(got.episodes)
+            self.send_resets(ids[got.terminated | got.truncated])
+        self.drain()
+        self.steps += 1
+        episodes.sort(key=lambda e: e.env_index)
+        return StepResult(
+            self._obs.copy(), rewards, scalar, terminated, truncated, final_obs, episodes
+        )
+
+    def get_state(self) -> dict:
+        return {**super().get_state(), "engine": "envpool"}

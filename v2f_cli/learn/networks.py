@@ -29,6 +29,7 @@ from torch.distributions import Normal
 HIDDEN_GAIN = math.sqrt(2.0)
 POLICY_HEAD_GAIN = 0.01
 VALUE_HEAD_GAIN = 1.0
+LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))  # as torch.distributions.Normal has it
 
 CriticKind = Literal["heads", "separate"]
 
@@ -114,9 +115,16 @@ class GaussianActor(nn.Module):
     def evaluate(
         self, obs: torch.Tensor, actions: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """For the update: (logprob (B,), entropy (B,), value (B, I)) of given actions."""
-        d = self.dist(obs)
-        return d.log_prob(actions).sum(-1), d.entropy().sum(-1), self.value(obs)
+        """For the update: (logprob (B,), entropy (B,), value (B, I)) of given actions.
+
+        Normal's log_prob and entropy, written out: the same operations in the same
+        order (so the same numbers and gradients), without building and validating a
+        distribution at every minibatch."""
+        mean = self.action_mean(obs)
+        scale = self.actor_log_std.exp().expand_as(mean)
+        logp = -((actions - mean) ** 2) / (2 * scale**2) - scale.log() - LOG_SQRT_2PI
+        entropy = 0.5 + 0.5 * math.log(2 * math.pi) + torch.log(scale)
+        return logp.sum(-1), entropy.sum(-1), self.value(obs)
 
 
 class ActorCritic(GaussianActor):

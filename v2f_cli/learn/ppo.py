@@ -105,7 +105,7 @@ def _check_finite_params(model: torch.nn.Module) -> None:
 
 def make_optimizer(model: Network, cfg: PPOConfig) -> torch.optim.Adam:
     """Adam over all of the model's parameters with ``cfg.lr`` and ``cfg.adam_eps``."""
-    return torch.optim.Adam(model.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
+    return torch.optim.Adam(model.parameters(), lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
 
 
 def ppo_update(
@@ -147,11 +147,17 @@ def ppo_update(
     applied = 0
     early_stopped = False
 
+    columns = (batch.obs, batch.actions, batch.logprobs, adv_w, batch.returns, batch.values)
     for _ in range(cfg.epochs):
         perm = torch.randperm(b, generator=generator).to(batch.obs.device)
-        for idx in perm.tensor_split(n_mb):
-            new_logp, entropy, value = model.evaluate(batch.obs[idx], batch.actions[idx])
-            log_ratio = new_logp - batch.logprobs[idx]
+        # One gather per column and epoch; each minibatch is then a slice (a view).
+        shuffled = [column[perm] for column in columns]
+        bounds = [len(idx) for idx in perm.tensor_split(n_mb)]
+        for obs, actions, old_logp, adv, ret, old_v in zip(
+            *(column.split(bounds) for column in shuffled), strict=True
+        ):
+            new_logp, entropy, value = model.evaluate(obs, actions)
+            log_ratio = new_logp - old_logp
             ratio = log_ratio.exp()
 
             with torch.no_grad():
@@ -161,7 +167,6 @@ def ppo_update(
                 early_stopped = True
                 break
 
-            adv = adv_w[idx]
             if cfg.norm_adv:
                 # Population std: a 1-sample minibatch gives 0, not NaN.
                 adv = (adv - adv.mean()) / (adv.std(correction=0) + 1e-8)
@@ -169,10 +174,8 @@ def ppo_update(
                 ratio * adv, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv
             ).mean()
 
-            ret = batch.returns[idx]
             sq = (value - ret) ** 2
             if cfg.clip_vloss:
-                old_v = batch.values[idx]
                 v_clipped = old_v + (value - old_v).clamp(-cfg.clip, cfg.clip)
                 sq = torch.max(sq, (v_clipped - ret) ** 2)
             v_loss_i = sq.mean(dim=0)  # (I,)

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from v2f_cli.envs.interface import Episode, VectorEnv
+from v2f_cli.envs.pooled import PipelinedEnvPool
 from v2f_cli.learn.model_spec import Network
 from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling
 
@@ -84,7 +85,13 @@ class RolloutCollector:
 
     @torch.no_grad()
     def collect(self, model: Network, scales: np.ndarray | None) -> Rollout:
-        """Run the current policy for T steps. ``scales=None`` stores raw rewards.
+        """Run the current policy for T steps. ``scales=None`` stores raw rewards."""
+        if isinstance(self.env, PipelinedEnvPool):
+            return self._collect_pipelined(model, scales)
+        return self._collect_lockstep(model, scales)
+
+    def _collect_lockstep(self, model: Network, scales: np.ndarray | None) -> Rollout:
+        """Every copy steps together, T times.
 
         Per step only the actor's mean runs (to sample the action). The policy
         does not change during a rollout, so the log-probabilities and the
@@ -135,4 +142,103 @@ class RolloutCollector:
                 b.next_values[t, torch.from_numpy(cut)] = final_values[k : k + len(cut)]
                 k += len(cut)
         b.episodes = episodes
+        return b
+
+    def _collect_pipelined(self, model: Network, scales: np.ndarray | None) -> Rollout:
+        """T steps of every copy, each copy stepping as soon as its last step is back.
+
+        The copies drift apart in time, so what a step sees must not depend on the
+        order they come back in: each copy's t-th action takes the noise drawn for
+        (t, copy) at the start, and the observation statistics are those of the
+        rollout's start, the rollout's observations entering them at its end in
+        (t, copy) order. (The lockstep path folds each step's observations in
+        before normalising them; this is the one difference in what is learned.)
+        Seeded runs stay reproducible, and with frozen statistics both paths give
+        the same trajectories (tests/test_envs_pipelined.py).
+        """
+        env = self.env
+        assert isinstance(env, PipelinedEnvPool)
+        b = self.buf
+        t_steps, n = b.logprobs.shape
+        if self.obs is None:
+            raise RuntimeError("start() or resume() the collector before collecting")
+        inv_scale = None if scales is None else 1.0 / np.asarray(scales)
+        on = self.device
+        # numpy views of the buffers: a few copies per arrival, where torch's indexed
+        # writes cost several times more.
+        obs_buf, act_buf, rew_buf = b.obs.numpy(), b.actions.numpy(), b.rewards.numpy()
+        term_buf, done_buf = b.terminated.numpy(), b.done.numpy()
+        noise = torch.randn(b.actions.shape).numpy()
+        std = model.actor_log_std.detach().exp().cpu().numpy()
+        raw = np.zeros((t_steps, n, env.obs_dim))  # what the statistics take in at the end
+        latest = self.obs.copy()  # each copy's current observation
+        rows = np.zeros(obs_buf.shape[1:], np.float32)
+        rows_t = torch.from_numpy(rows)
+        t_of = np.zeros(n, dtype=np.int64)  # each copy's next step
+        ends: list[tuple[int, int, Episode]] = []
+        cut_at: list[tuple[int, int]] = []
+        cut_obs: list[np.ndarray] = []
+
+        def act(ids: np.ndarray) -> None:
+            ids = ids[t_of[ids] < t_steps]  # a copy that has its T steps waits for the next policy
+            if not len(ids):
+                return
+            t = t_of[ids]
+            obs = self._normalize(latest[ids], update=False)
+            # The actor runs on all N rows, each copy in its own row: a matrix product's
+            # rounding can depend on how many rows it has, and a copy's action must not
+            # depend on which others came back with it.
+            rows[ids] = obs
+            mean = model.action_mean(rows_t.to(on)).cpu().numpy()[ids]
+            action = mean + std * noise[t, ids]
+            obs_buf[t, ids] = obs
+            act_buf[t, ids] = action
+            raw[t, ids] = latest[ids]
+            env.send_steps(ids, np.clip(action, self.low, self.high))
+
+        act(np.arange(n))
+        while env.busy():
+            got = env.receive()
+            ids, t = got.step_ids, t_of[got.step_ids]
+            if len(ids):
+                rew_buf[t, ids] = got.rewards if inv_scale is None else got.rewards * inv_scale
+                term_buf[t, ids] = got.terminated
+                ended = got.terminated | got.truncated
+                done_buf[t, ids] = ended
+                if got.truncated.any():
+                    for k in np.flatnonzero(got.truncated & ~got.terminated):
+                        cut_at.append((int(t[k]), int(ids[k])))
+                        cut_obs.append(got.obs[k])
+                ends.extend((int(t_of[e.env_index]), e.env_index, e) for e in got.episodes)
+                t_of[ids] += 1
+                latest[ids] = got.obs
+                if ended.any():
+                    env.send_resets(ids[ended])
+                    act(ids[~ended])
+                else:
+                    act(ids)
+            if len(got.reset_ids):
+                latest[got.reset_ids] = got.reset_obs
+                act(got.reset_ids)
+        env.finish_rollout(t_steps)
+        if self.obs_norm is not None and not isinstance(self.obs_norm, PixelScaling):
+            first = 1 if self.obs_counted else 0  # the start's observation was counted
+            self.obs_norm.normalize(raw[first:].reshape(-1, env.obs_dim), update=True)
+        self.obs_counted = False
+        self.obs = latest
+        flat_obs = b.obs.view(t_steps * n, -1).to(on)
+        flat_actions = b.actions.view(t_steps * n, -1).to(on)
+        b.logprobs.copy_(model.dist(flat_obs).log_prob(flat_actions).sum(-1).view(t_steps, n))
+        b.values.copy_(model.value(flat_obs).view(t_steps, n, -1))
+        b.next_values[:-1] = b.values[1:]
+        last = self._normalize(latest, update=False)
+        b.next_values[-1] = model.value(torch.from_numpy(last).to(on)).cpu()
+        if cut_obs:
+            final = self._normalize(np.stack(cut_obs), update=False)
+            final_values = model.value(torch.from_numpy(final).to(on)).cpu()
+            for k, (t, i) in enumerate(cut_at):
+                b.next_values[t, i] = final_values[k]
+        # The lockstep path's order: by the step an episode ended in, then by copy.
+        ends.sort(key=lambda end: (end[0], end[1]))
+        b.episodes = [e for _, _, e in ends]
         return b

@@ -75,7 +75,7 @@ def validate_for_preset(cfg: TrainConfig) -> EnvPreset:
         raise UserError("objective_scales must all be positive")
     _check_action_space(preset)
     preference_weights(preset, cfg.prefer)
-    resolve_engine(cfg.engine, preset, cfg.obs)
+    resolve_engine(cfg.engine, preset, cfg.obs, cfg.num_envs)
     resolve_device(cfg.device)
     if cfg.obs == "pixels":
         from v2f_cli.envs.pixels import require_rendering
@@ -107,7 +107,7 @@ def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
     # The record names the engine and device that ran, not "auto": a resume uses them.
     cfg = cfg.model_copy(
         update={
-            "engine": resolve_engine(cfg.engine, preset, cfg.obs),
+            "engine": resolve_engine(cfg.engine, preset, cfg.obs, cfg.num_envs),
             "device": resolve_device(cfg.device),
         }
     )

@@ -209,8 +209,8 @@ def trial_cpus(config: TrainConfig) -> int:
     from v2f_cli.envs.presets import get_preset
 
     try:
-        engine = resolve_engine(config.engine, get_preset(config.env))
+        engine = resolve_engine(config.engine, get_preset(config.env), config.obs, config.num_envs)
     except UserError:
         engine = "sync"  # the trial itself reports what is wrong
-    stepping = min(config.engine_workers, config.num_envs) if engine == "envpool" else 1
+    stepping = min(config.engine_workers, config.num_envs) if engine.startswith("envpool") else 1
     return max(1, config.torch_threads, stepping)
