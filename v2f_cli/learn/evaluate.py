@@ -26,7 +26,7 @@ from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.envs.vector import make_single_env, reward_vector, time_limit
 from v2f_cli.errors import UserError
 from v2f_cli.learn.records import TOPIC_EVAL, EvalRecord
-from v2f_cli.learn.snapshots import Policy, load_snapshot
+from v2f_cli.learn.snapshots import Policy
 from v2f_cli.registry import eval_cache
 from v2f_cli.registry.eval_cache import EvalResult, Evaluated
 from v2f_cli.registry.mcap_log import append_to_log
@@ -199,22 +199,27 @@ def evaluate_policies(
     preset = get_preset(record.env)
     fresh: list[EvalResult] = []
     total, played_so_far = len(missing) * episodes, 0
+
+    def step(i: int, _episode: EpisodeResult) -> None:
+        nonlocal played_so_far
+        played_so_far += 1
+        if on_episode is not None:
+            on_episode(missing[i], played_so_far, total)
+
+    from v2f_cli.learn.replays import play_policies
+
+    def store(i: int, results: list[EpisodeResult]) -> None:
+        # Each policy's evaluation is cached as soon as it is played: an interrupt
+        # later on keeps it.
+        name, snapshot = missing[i], snapshots[i]
+        result = summarize(record, preset, name, seed, eval_cache.sha256_of(snapshot), results)
+        out[name] = Evaluated(result, eval_cache.store(folder, result), False)
+        fresh.append(result)
+
+    snapshots = [folder.policies / f"{name}.pt" for name in missing]
+    pixels = record.config.get("obs") == "pixels"
     try:
-        for name in missing:
-            snapshot = folder.policies / f"{name}.pt"
-            sha = eval_cache.sha256_of(snapshot)
-            policy = load_snapshot(snapshot)
-
-            def step(_episode: EpisodeResult, name: str = name) -> None:
-                nonlocal played_so_far
-                played_so_far += 1
-                if on_episode is not None:
-                    on_episode(name, played_so_far, total)
-
-            played = run_episodes(preset, policy, episodes, seed, on_episode=step)
-            result = summarize(record, preset, name, seed, sha, played)
-            out[name] = Evaluated(result, eval_cache.store(folder, result), False)
-            fresh.append(result)
+        play_policies(preset, snapshots, episodes, seed, step, store, pixels=pixels)
     finally:
         if fresh and folder.log_path.exists():
             append_to_log(folder.log_path, [(TOPIC_EVAL, eval_record(r)) for r in fresh])

@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from v2f_cli.envs.presets import EnvPreset
-from v2f_cli.learn.evaluate import run_episodes
-from v2f_cli.learn.snapshots import load_snapshot
+from v2f_cli.learn.replays import play_policies
 from v2f_cli.registry.run_record import CcsMember, CcsPolicy
 
 #: Episodes used for selection start at this seed; `v2f eval` starts at 0.
@@ -31,17 +30,21 @@ def rank_members(
     policies: Path,
     by: str,
     episodes: int,
+    pixels: bool = False,
 ) -> list[CcsMember]:
     """Each member with its utilities under ``preference``: of the training values,
-    and, when selecting by evaluation, of ``episodes`` held-out deterministic replays;
-    ``utility`` is the one the choice uses."""
+    and, when selecting by evaluation, of ``episodes`` held-out deterministic replays
+    (all members' at once, :func:`~v2f_cli.learn.replays.play_policies`); ``utility``
+    is the one the choice uses."""
+    replayed: list[list | None] = [None] * len(members)
+    if by == "eval" and episodes > 0 and members:
+        paths = [policies / f"{m.snapshot}.pt" for m in members]
+        replayed = list(play_policies(preset, paths, episodes, SELECTION_SEED, pixels=pixels))
     ranked = []
-    for m in members:
+    for m, results in zip(members, replayed, strict=True):
         training = float(preference @ np.asarray(m.raw))
         returns, selection = None, None
-        if by == "eval" and episodes > 0:
-            policy = load_snapshot(policies / f"{m.snapshot}.pt")
-            results = run_episodes(preset, policy, episodes, SELECTION_SEED)
+        if results is not None:
             mean = np.mean([r.returns for r in results], axis=0)
             returns, selection = mean.tolist(), float(preference @ mean)
         ranked.append(

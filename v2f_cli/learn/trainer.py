@@ -218,6 +218,7 @@ class Trainer:
             self.folder.policies,
             self.cfg.select_by,
             self.cfg.select_episodes,
+            pixels=self.cfg.obs == "pixels",
         )
 
     @property
