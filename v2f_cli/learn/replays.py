@@ -89,8 +89,9 @@ def play_policies(
         futures = [pool.submit(_play, preset, path, episodes, seed) for path in snapshots]
         for i, future in enumerate(futures):
             results.append(future.result())
-            for episode in results[-1] if on_episode is not None else []:
-                on_episode(i, episode)
+            if on_episode is not None:
+                for episode in results[-1]:
+                    on_episode(i, episode)
             if on_policy is not None:
                 on_policy(i, results[-1])
     except BaseException:

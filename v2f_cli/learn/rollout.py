@@ -236,8 +236,8 @@ class RolloutCollector:
         if cut_obs:
             final = self._normalize(np.stack(cut_obs), update=False)
             final_values = model.value(torch.from_numpy(final).to(on)).cpu()
-            for k, (t, i) in enumerate(cut_at):
-                b.next_values[t, i] = final_values[k]
+            for row, (step, copy) in enumerate(cut_at):
+                b.next_values[step, copy] = final_values[row]
         # The lockstep path's order: by the step an episode ended in, then by copy.
         ends.sort(key=lambda end: (end[0], end[1]))
         b.episodes = [e for _, _, e in ends]
