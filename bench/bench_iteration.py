@@ -33,7 +33,7 @@ RESULTS = Path(__file__).parent / "results" / "iteration.json"
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m bench.bench_iteration", description=__doc__)
-    p.add_argument("--engines", default="envpool,sync")
+    p.add_argument("--engines", default="envpool,envpool-async,sync")
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--num-steps", type=int, default=2048)
     p.add_argument("--reps", type=int, default=3)

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).parent / "results" / "throughput.json"
-DEFAULT_VARIANTS = "envpool:1,sync:1"
+DEFAULT_VARIANTS = "ppo-ccs:envpool:1,ppo:envpool:1,ppo-ccs:envpool-async:1,ppo:envpool-async:1"
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -55,7 +55,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--variants",
         default=DEFAULT_VARIANTS,
-        help="v2f runs as engine:torch_threads, comma-separated (default: %(default)s).",
+        help=(
+            "v2f runs as [algo:]engine:torch_threads, comma-separated; algo ppo-ccs (the "
+            "default) or ppo (on the env reward) (default: %(default)s)."
+        ),
     )
     p.add_argument("--workers", type=int, default=2, help="engine_workers: EnvPool threads.")
     p.add_argument(
@@ -81,13 +84,13 @@ def engine_available(engine: str) -> bool:
     """False, with a note, for the envpool engine where it cannot run (no fast extra)."""
     from v2f_cli.envs.pooled import envpool_mismatch
 
-    problem = envpool_mismatch() if engine == "envpool" else None
+    problem = envpool_mismatch() if engine.startswith("envpool") else None
     if problem is not None:
         print(f"skipping the envpool engine: {problem}")
     return problem is None
 
 
-def run_v2f(args, engine: str, threads: int) -> dict:
+def run_v2f(args, algo: str, engine: str, threads: int) -> dict:
     from v2f_cli.config import build_config
     from v2f_cli.learn.records import TOPIC_UPDATE
     from v2f_cli.learn.session import StopFlag, run_training, start_run
@@ -96,7 +99,7 @@ def run_v2f(args, engine: str, threads: int) -> dict:
     batch = args.num_envs * args.num_steps
     settings = {
         "env": "ant",
-        "algo": "ppo-ccs",
+        "algo": algo,
         "steps": args.iterations * batch,
         "num_envs": args.num_envs,
         "num_steps": args.num_steps,
@@ -110,6 +113,8 @@ def run_v2f(args, engine: str, threads: int) -> dict:
         "select_by": "training",
         "ppo": {"epochs": args.epochs, "num_minibatches": max(1, batch // args.minibatch_size)},
     }
+    if algo == "ppo":
+        settings["objective"] = "env"
     cfg = build_config(settings)
     with tempfile.TemporaryDirectory(prefix="v2f-bench-") as tmp:
         folder, trainer = start_run(cfg, Path(tmp))
@@ -247,6 +252,15 @@ def machine_info() -> dict:
     }
 
 
+def parse_variant(text: str) -> tuple[str, str, int]:
+    """``[algo:]engine:threads`` as (algo, engine, threads); the algo defaults to ppo-ccs."""
+    parts = text.split(":")
+    if len(parts) == 2:
+        parts.insert(0, "ppo-ccs")
+    algo, engine, threads = parts
+    return algo, engine, int(threads)
+
+
 def median(xs: list[float]) -> float:
     return float(statistics.median(xs))
 
@@ -259,15 +273,16 @@ def main(argv: list[str] | None = None) -> dict:
     sb3_threads = sorted(
         {torch.get_num_threads() if t == "default" else int(t) for t in args.sb3_threads.split(",")}
     )
-    variants = [tuple(v.split(":")) for v in args.variants.split(",") if v]
-    variants = [(engine, int(threads)) for engine, threads in variants]
-    variants = [v for v in variants if engine_available(v[0])]
+    variants = [parse_variant(v) for v in args.variants.split(",") if v]
+    variants = [v for v in variants if engine_available(v[1])]
+    if args.num_envs < 2:  # envpool-async steps half the copies while the others wait
+        variants = [v for v in variants if v[1] != "envpool-async"]
     nproc = os.cpu_count() or 1
     load_start = os.getloadavg()
     if load_start[0] > 0.5:
         print(f"warning: load average {load_start[0]:.2f} at start; timings are contended")
 
-    v2f: dict[str, list[dict]] = {f"{e}:{t}": [] for e, t in variants}
+    v2f: dict[str, list[dict]] = {":".join(map(str, v)): [] for v in variants}
     sb3: dict[str, list[dict]] = {str(t): [] for t in sb3_threads}
     ceiling: list[dict] = []
     single: list[dict] = []
@@ -278,10 +293,10 @@ def main(argv: list[str] | None = None) -> dict:
         k = rep % len(tasks)  # rotate the order, so no contestant always runs first
         for kind, variant in tasks[k:] + tasks[:k]:
             if kind == "v2f":
-                engine, threads = variant
-                r = run_v2f(args, engine, threads)
-                v2f[f"{engine}:{threads}"].append(r)
-                print(f"rep {rep}: v2f {engine}:{threads}  {r['steps_per_second']:8.0f} steps/s")
+                name = ":".join(map(str, variant))
+                r = run_v2f(args, *variant)
+                v2f[name].append(r)
+                print(f"rep {rep}: v2f {name}  {r['steps_per_second']:8.0f} steps/s")
             elif kind == "sb3":
                 r = run_sb3(args, variant)
                 sb3[str(variant)].append(r)
@@ -349,7 +364,7 @@ def main(argv: list[str] | None = None) -> dict:
     for name, s in summary.items():
         extra = f"  v2f/SB3 {s['vs_sb3']:.2f}" if "vs_sb3" in s else ""
         print(
-            f"  {name:12s} {s['steps_per_second']:8.0f} steps/s{extra}  "
+            f"  {name:26s} {s['steps_per_second']:8.0f} steps/s{extra}  "
             f"v2f/ceiling {s['vs_ceiling']:.2f}"
         )
     for t, rate in out["summary"]["sb3_steps_per_second"].items():

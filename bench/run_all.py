@@ -11,7 +11,15 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bench import bench_aols, bench_ccs, bench_log, bench_pixels, bench_startup, bench_sweep
+from bench import (
+    bench_aols,
+    bench_ccs,
+    bench_log,
+    bench_pixels,
+    bench_replays,
+    bench_startup,
+    bench_sweep,
+)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -28,10 +36,18 @@ def main(argv: list[str] | None = None) -> None:
     bench_startup.main((["--quick"] if quick else []) + to("startup.json"))
     print("\n== throughput: v2f against Stable-Baselines3 and the raw stepping ceiling ==")
     small = ["--iterations", "1", "--reps", "1", "--num-steps", "256"]
-    bench_throughput.main((small if quick else []) + to("throughput.json"))
+    shape = ["--iterations", "5", "--sb3-threads", "1"]  # the paper's (default) shape
+    bench_throughput.main((small if quick else shape) + to("throughput.json"))
+    print("\n== throughput at RL Zoo's shape (1 copy x 2048 steps, minibatches of 64) ==")
+    zoo = ["--num-envs", "1", "--num-steps", "2048", "--minibatch-size", "64", "--sb3-threads", "1"]
+    zoo += ["--iterations", "1", "--reps", "1"] if quick else ["--iterations", "40"]
+    bench_throughput.main(zoo + to("throughput_zoo.json"))
     print("\n== one iteration, per engine: stepping, rollout, update ==")
     small = ["--num-steps", "256", "--reps", "1"]
     bench_iteration.main((small if quick else []) + to("iteration.json"))
+    print("\n== the end of a PPO_CCS run: replays, serial and in worker processes ==")
+    small = ["--policies", "4", "--episodes", "1", "--reps", "1"]
+    bench_replays.main((small if quick else []) + to("replays.json"))
     print("\n== CCS engine ==")
     bench_ccs.main(to("ccs.json"))
     print("\n== AOLS per segment ==")

@@ -206,10 +206,9 @@ class TrainConfig(BaseModel):
     engine: Literal["auto", "sync", "envpool", "envpool-async"] = Field(
         "auto",
         description=(
-            "How the copies are stepped: sync (one process), envpool (EnvPool's threads; "
-            "MuJoCo presets with an envpool block) or envpool-async (the same pool, half the "
-            "copies stepping while the policy acts for the other half; 2 copies or more). "
-            "auto takes envpool where it can, else sync; a run records the engine it used."
+            "How the copies are stepped: sync (one process), envpool (EnvPool's threads) or "
+            "envpool-async (half the copies step while the actor acts). auto takes envpool "
+            "where it can, else sync; a run records the engine it used."
         ),
     )
     engine_workers: int = Field(

@@ -26,7 +26,8 @@ from pathlib import Path
 
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.vector import time_limit
-from v2f_cli.learn.evaluate import EpisodeResult, run_episodes
+from v2f_cli.learn import evaluate
+from v2f_cli.learn.evaluate import EpisodeResult
 from v2f_cli.learn.snapshots import load_snapshot
 
 #: Below this many env steps (at the time limit) the replays stay in this process:
@@ -54,7 +55,7 @@ def replay_workers(preset: EnvPreset, policies: int, episodes: int) -> int:
 
 
 def _play(preset: EnvPreset, snapshot: Path, episodes: int, seed: int) -> list[EpisodeResult]:
-    return run_episodes(preset, load_snapshot(snapshot), episodes, seed)
+    return evaluate.run_episodes(preset, load_snapshot(snapshot), episodes, seed)
 
 
 def play_policies(
@@ -75,7 +76,8 @@ def play_policies(
     if workers <= 1:
         for i, path in enumerate(snapshots):
             each = None if on_episode is None else (lambda e, i=i: on_episode(i, e))
-            results.append(run_episodes(preset, load_snapshot(path), episodes, seed, each))
+            policy = load_snapshot(path)
+            results.append(evaluate.run_episodes(preset, policy, episodes, seed, each))
             if on_policy is not None:
                 on_policy(i, results[-1])
         return results
