@@ -215,10 +215,12 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
     whichever copies they belong to, so copies drift apart in time; the caller
     keeps each copy's own step count. EnvPool's ``recv`` blocks until ``batch``
     results are in, so fewer than ``batch`` operations in flight would block for
-    ever (near a rollout's end, when finished copies wait for the next policy, or
-    after a reset of one copy). ``batch - 1`` spare copies, outside the learner's,
-    take a cheap reset whenever the count in flight is not a multiple of ``batch``;
-    their results are dropped. Copy i of the learner is still seeded with seed + i,
+    ever (near a rollout's end, when finished copies wait for the next policy).
+    ``batch - 1`` spare copies, outside the learner's, take a cheap reset whenever
+    fewer than ``batch`` operations are in flight; their results are dropped
+    whenever they come back (one may still be in flight when a rollout ends). At
+    least one learner operation is in flight whenever ``receive`` is called, so an
+    idle spare is always there. Copy i of the learner is still seeded with seed + i,
     so its episodes are the ones the sync envpool engine gives it.
     """
 
@@ -229,6 +231,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         self.spares = np.arange(num_envs, num_envs + self.batch - 1, dtype=np.int32)
         self.in_flight = 0
         self._op = np.zeros(num_envs, np.int8)  # 0 idle, 1 step pending, 2 reset pending
+        self._spare_busy = np.zeros(len(self.spares), bool)
         super().__init__(preset, num_envs, threads)
 
     def _make(self, seed: int):
@@ -272,10 +275,11 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         """Wait for the next batch of finished operations."""
         if not self.busy():
             raise RuntimeError("receive() with nothing of the learner's in flight")
-        short = -self.in_flight % self.batch
-        if short:
-            self._pool._reset(self.spares[:short])
-            self.in_flight += short
+        if self.in_flight < self.batch:
+            idle = np.flatnonzero(~self._spare_busy)[: self.batch - self.in_flight]
+            self._pool._reset(self.spares[idle])
+            self._spare_busy[idle] = True
+            self.in_flight += len(idle)
         obs, reward, terminated, _, info = self._pool.recv()
         ids = np.asarray(info["env_id"])
         self.in_flight -= len(ids)
@@ -285,6 +289,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         terminated = np.asarray(terminated, bool)
         if ids.max() >= self.num_envs:  # a spare's result: drop it
             mine = ids < self.num_envs
+            self._spare_busy[ids[~mine] - self.num_envs] = False
             ids, obs, rewards = ids[mine], obs[mine], rewards[mine]
             scalar, terminated = scalar[mine], terminated[mine]
         kind = self._op[ids]
@@ -306,17 +311,10 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         return Arrivals(ids, obs, rewards, scalar, terminated, truncated, episodes, r_ids, r_obs)
 
     def finish_rollout(self, num_steps: int) -> None:
-        """After a pipelined rollout of ``num_steps`` per copy: every copy is idle."""
-        self.drain()
-        self.steps += num_steps
-
-    def drain(self) -> None:
-        """Collect the spares' results still in flight (the learner's copies are idle)."""
+        """After a pipelined rollout of ``num_steps`` per copy (every copy is idle)."""
         if self.busy():
-            raise RuntimeError("drain() while a learner copy is still in flight")
-        while self.in_flight:
-            self._pool.recv()
-            self.in_flight -= self.batch
+            raise RuntimeError("a rollout ended with a learner copy still in flight")
+        self.steps += num_steps
 
     # --- the VectorEnv interface, on the same pool -----------------------------------
 
@@ -326,6 +324,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
             self._seed = seed
             self.steps = 0
             self._op[:] = 0
+            self._spare_busy[:] = False
             self.in_flight = 0
         self.settle()
         self.send_resets(self._ids)
@@ -335,10 +334,9 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         return self._obs.copy()
 
     def settle(self) -> None:
-        """Wait until nothing is in flight, the learner's copies' results kept."""
+        """Wait until no learner copy is in flight (their results kept)."""
         while self.busy():
             self.receive()
-        self.drain()
 
     def step(self, actions: np.ndarray) -> StepResult:
         """All copies one step, resets in the same step: :class:`EnvPoolVectorEnv`'s
@@ -358,7 +356,6 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
             terminated[ids], truncated[ids] = got.terminated, got.truncated
             episodes.extend(got.episodes)
             self.send_resets(ids[got.terminated | got.truncated])
-        self.drain()
         self.steps += 1
         episodes.sort(key=lambda e: e.env_index)
         return StepResult(
