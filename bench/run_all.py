@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     bench_throughput.main((small if quick else shape) + to("throughput.json"))
     print("\n== throughput at RL Zoo's shape (1 copy x 2048 steps, minibatches of 64) ==")
     zoo = ["--num-envs", "1", "--num-steps", "2048", "--minibatch-size", "64", "--sb3-threads", "1"]
-    zoo += ["--iterations", "1", "--reps", "1"] if quick else ["--iterations", "40"]
+    zoo += ["--iterations", "1", "--reps", "1"] if quick else ["--iterations", "20"]
     bench_throughput.main(zoo + to("throughput_zoo.json"))
     print("\n== one iteration, per engine: stepping, rollout, update ==")
     small = ["--num-steps", "256", "--reps", "1"]
