@@ -1,3 +1,4 @@
 from v2f_cli.cli import main
 
-main()
+if __name__ == "__main__":  # a spawned worker process imports this module too
+    main()
