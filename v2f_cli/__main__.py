@@ -1,4 +1,4 @@
 from v2f_cli.cli import main
 
-if __name__ == "__main__":  # a spawned worker process imports this module too
+if __name__ == "__main__":  # only when run, not when imported
     main()
