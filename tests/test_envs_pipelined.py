@@ -18,7 +18,7 @@ pytest.importorskip("envpool", reason="the envpool engine needs the 'fast' extra
 
 from v2f_cli.envs.pooled import EnvPoolVectorEnv, PipelinedEnvPool  # noqa: E402
 
-FIELDS = ("obs", "actions", "rewards", "terminated", "done", "next_values", "logprobs")
+FIELDS = ("obs", "actions", "rewards", "terminated", "done", "values", "next_values", "logprobs")
 
 
 def short_ant(limit: int) -> EnvPreset:

@@ -234,7 +234,11 @@ class RolloutCollector:
         last = self._normalize(latest, update=False)
         b.next_values[-1] = model.value(torch.from_numpy(last).to(on)).cpu()
         if cut_obs:
-            final = self._normalize(np.stack(cut_obs), update=False)
+            # In (t, copy) order, not arrival order: a row's rounding in a matrix
+            # product can depend on where it sits among the others.
+            order = sorted(range(len(cut_at)), key=cut_at.__getitem__)
+            cut_at = [cut_at[k] for k in order]
+            final = self._normalize(np.stack([cut_obs[k] for k in order]), update=False)
             final_values = model.value(torch.from_numpy(final).to(on)).cpu()
             for row, (step, copy) in enumerate(cut_at):
                 b.next_values[step, copy] = final_values[row]
