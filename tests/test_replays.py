@@ -3,6 +3,8 @@ loop, in the same order, and stay in this process when the job is small."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import torch
 
@@ -68,7 +70,7 @@ def test_small_jobs_and_pixels_stay_in_this_process(monkeypatch):
     assert replay_workers(ant, 1, 5) == 1
     few = PARALLEL_FROM_STEPS // 1000 - 1
     assert replay_workers(ant, few, 1) == 1
-    assert replay_workers(ant, 20, 5) == min(20, __import__("os").cpu_count())
+    assert replay_workers(ant, 20, 5) == min(20, os.cpu_count() or 1)
     monkeypatch.setenv(WORKERS_ENV, "1")
     assert replay_workers(ant, 20, 5) == 1
 

@@ -100,13 +100,13 @@ class EpisodeTracker:
     ) -> list[Episode]:
         """Add one step of every copy, or of the copies ``ids`` (the arrays' rows, in
         that order); the episodes that ended in it, with their totals."""
-        rows = np.arange(len(self.length)) if ids is None else np.asarray(ids)
+        rows = slice(None) if ids is None else np.asarray(ids)
         self.returns[rows] += rewards
         self.scalar[rows] += scalar
         self.length[rows] += 1
         episodes = []
         for k in np.flatnonzero(terminated | truncated):
-            i = int(rows[k])
+            i = int(k if ids is None else ids[k])
             episodes.append(
                 Episode(
                     i,

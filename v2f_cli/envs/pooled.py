@@ -110,6 +110,11 @@ class EnvPoolVectorEnv:
     def observations(self) -> np.ndarray:
         return self._obs.copy()
 
+    def _pool_shape(self) -> tuple[int, int]:
+        """(copies in the pool, copies per batch): batch_size == num_envs, so every step
+        returns every copy, in id order."""
+        return self.num_envs, self.num_envs
+
     def _make(self, seed: int):
         import envpool
 
@@ -117,12 +122,12 @@ class EnvPoolVectorEnv:
         # The time limit is ours (see step): EnvPool reports a copy that fails on its
         # last allowed step as truncated only, where Gymnasium says terminated too.
         kwargs["max_episode_steps"] = NO_TIME_LIMIT
-        # batch_size == num_envs: every step returns every copy, in id order.
+        envs, batch = self._pool_shape()
         return envpool.make(
             self.spec.task_id,
             env_type="gymnasium",
-            num_envs=self.num_envs,
-            batch_size=self.num_envs,
+            num_envs=envs,
+            batch_size=batch,
             num_threads=self.threads,
             seed=seed % 2**31,  # EnvPool takes int32 seeds (copy i gets seed + i)
             **kwargs,
@@ -136,14 +141,24 @@ class EnvPoolVectorEnv:
         """Start every copy afresh; with a seed, copy i is seeded with seed + i."""
         if seed is not None and (seed != self._seed or not self._needs_reset):
             # EnvPool takes its seeds when it is built; building one costs ~10 ms.
-            self._pool = self._make(seed)
-            self._seed = seed
-            self.steps = 0
-        obs, info = self._pool.reset()
-        self._obs[info["env_id"]] = self._keep(obs)
+            self._rebuild(seed)
+        self._start_episodes()
         self._needs_reset = False
         self.tracker.clear()
         return self._obs.copy()
+
+    def _rebuild(self, seed: int) -> None:
+        self._pool = self._make(seed)
+        self._seed = seed
+        self.steps = 0
+
+    def _start_episodes(self) -> None:
+        obs, info = self._pool.reset()
+        self._obs[info["env_id"]] = self._keep(obs)
+
+    def _rewards(self, info: dict) -> np.ndarray:
+        """The reward components of a batch, (K, I), from EnvPool's info."""
+        return np.stack([np.asarray(info[k], np.float64) for k in self.info_keys], 1)
 
     def step(self, actions: np.ndarray) -> StepResult:
         if self._needs_reset:
@@ -153,7 +168,7 @@ class EnvPoolVectorEnv:
         )
         if not np.array_equal(info["env_id"], self._ids):
             raise RuntimeError("EnvPool returned the copies out of order")
-        rewards = np.stack([np.asarray(info[k], np.float64) for k in self.info_keys], 1)
+        rewards = self._rewards(info)
         scalar = np.asarray(reward, np.float64)
         terminated = np.asarray(terminated, bool)
         # Gymnasium's TimeLimit: truncated at the limit, whether or not it also terminated.
@@ -234,20 +249,8 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         self._spare_busy = np.zeros(len(self.spares), bool)
         super().__init__(preset, num_envs, threads)
 
-    def _make(self, seed: int):
-        import envpool
-
-        kwargs = dict(self.spec.kwargs)
-        kwargs["max_episode_steps"] = NO_TIME_LIMIT
-        return envpool.make(
-            self.spec.task_id,
-            env_type="gymnasium",
-            num_envs=self.num_envs + len(self.spares),
-            batch_size=self.batch,
-            num_threads=self.threads,
-            seed=seed % 2**31,
-            **kwargs,
-        )
+    def _pool_shape(self) -> tuple[int, int]:
+        return self.num_envs + len(self.spares), self.batch
 
     # --- the pipeline --------------------------------------------------------------
 
@@ -284,7 +287,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         ids = np.asarray(info["env_id"])
         self.in_flight -= len(ids)
         obs = self._keep(obs)
-        rewards = np.column_stack([info[k] for k in self.info_keys]).astype(np.float64)
+        rewards = self._rewards(info)
         scalar = np.asarray(reward, np.float64)
         terminated = np.asarray(terminated, bool)
         if ids.max() >= self.num_envs:  # a spare's result: drop it
@@ -302,7 +305,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
             scalar, terminated = scalar[stepped], terminated[stepped]
         else:
             r_ids, r_obs = ids[:0], obs[:0]
-        truncated = self.tracker.length[ids] + 1 >= self.time_limit
+        truncated = self.tracker.truncated(self.time_limit)[ids]
         episodes = self.tracker.record(rewards, scalar, terminated, truncated, ids=ids)
         obs = obs.astype(np.float32)
         r_obs = r_obs.astype(np.float32)
@@ -318,20 +321,16 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
 
     # --- the VectorEnv interface, on the same pool -----------------------------------
 
-    def reset(self, seed: int | None = None) -> np.ndarray:
-        if seed is not None and (seed != self._seed or not self._needs_reset):
-            self._pool = self._make(seed)
-            self._seed = seed
-            self.steps = 0
-            self._op[:] = 0
-            self._spare_busy[:] = False
-            self.in_flight = 0
+    def _rebuild(self, seed: int) -> None:
+        super()._rebuild(seed)
+        self._op[:] = 0  # whatever was in flight went with the old pool
+        self._spare_busy[:] = False
+        self.in_flight = 0
+
+    def _start_episodes(self) -> None:
         self.settle()
         self.send_resets(self._ids)
         self.settle()
-        self._needs_reset = False
-        self.tracker.clear()
-        return self._obs.copy()
 
     def settle(self) -> None:
         """Wait until no learner copy is in flight (their results kept)."""
@@ -361,6 +360,3 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         return StepResult(
             self._obs.copy(), rewards, scalar, terminated, truncated, final_obs, episodes
         )
-
-    def get_state(self) -> dict:
-        return {**super().get_state(), "engine": "envpool"}

@@ -96,10 +96,15 @@ class ObsNormalizer:
         so the first batch is already normalised by itself.
         """
         x = np.asarray(obs, dtype=np.float64)
-        if update and not self.frozen:
-            self.rms.update(x[None] if x.shape == self.rms.shape else x)
+        if update:
+            self.observe(x[None] if x.shape == self.rms.shape else x)
         z = (x - self.rms.mean) / np.sqrt(self.rms.var + self.eps)
         return np.clip(z, -self.clip, self.clip).astype(np.float32)
+
+    def observe(self, batch: Any) -> None:
+        """Fold a batch (B, *shape) into the statistics, unless frozen."""
+        if not self.frozen:
+            self.rms.update(batch)
 
     def state_dict(self) -> dict[str, Any]:
         return {

@@ -148,11 +148,11 @@ def ppo_update(
     early_stopped = False
 
     columns = (batch.obs, batch.actions, batch.logprobs, adv_w, batch.returns, batch.values)
+    bounds = [len(part) for part in torch.arange(b).tensor_split(n_mb)]  # minibatch sizes
     for _ in range(cfg.epochs):
         perm = torch.randperm(b, generator=generator).to(batch.obs.device)
         # One gather per column and epoch; each minibatch is then a slice (a view).
         shuffled = [column[perm] for column in columns]
-        bounds = [len(idx) for idx in perm.tensor_split(n_mb)]
         for obs, actions, old_logp, adv, ret, old_v in zip(
             *(column.split(bounds) for column in shuffled), strict=True
         ):

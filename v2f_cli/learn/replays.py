@@ -54,8 +54,14 @@ def replay_workers(preset: EnvPreset, policies: int, episodes: int) -> int:
     return max(1, min(os.cpu_count() or 1, policies))
 
 
-def _play(preset: EnvPreset, snapshot: Path, episodes: int, seed: int) -> list[EpisodeResult]:
-    return evaluate.run_episodes(preset, load_snapshot(snapshot), episodes, seed)
+def _play(
+    preset: EnvPreset,
+    snapshot: Path,
+    episodes: int,
+    seed: int,
+    each: Callable[[EpisodeResult], None] | None = None,
+) -> list[EpisodeResult]:
+    return evaluate.run_episodes(preset, load_snapshot(snapshot), episodes, seed, each)
 
 
 def play_policies(
@@ -76,8 +82,7 @@ def play_policies(
     if workers <= 1:
         for i, path in enumerate(snapshots):
             each = None if on_episode is None else (lambda e, i=i: on_episode(i, e))
-            policy = load_snapshot(path)
-            results.append(evaluate.run_episodes(preset, policy, episodes, seed, each))
+            results.append(_play(preset, path, episodes, seed, each))
             if on_policy is not None:
                 on_policy(i, results[-1])
         return results

@@ -221,9 +221,9 @@ class RolloutCollector:
                 latest[got.reset_ids] = got.reset_obs
                 act(got.reset_ids)
         env.finish_rollout(t_steps)
-        if self.obs_norm is not None and not isinstance(self.obs_norm, PixelScaling):
+        if isinstance(self.obs_norm, ObsNormalizer):
             first = 1 if self.obs_counted else 0  # the start's observation was counted
-            self.obs_norm.normalize(raw[first:].reshape(-1, env.obs_dim), update=True)
+            self.obs_norm.observe(raw[first:].reshape(-1, env.obs_dim))
         self.obs_counted = False
         self.obs = latest
         flat_obs = b.obs.view(t_steps * n, -1).to(on)

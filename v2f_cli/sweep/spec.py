@@ -205,12 +205,12 @@ def spec_from_flags(
 def trial_cpus(config: TrainConfig) -> int:
     """The CPUs a trial's `v2f train` keeps busy: its torch threads, and EnvPool's threads
     where it steps with EnvPool (one core steps a sync engine)."""
-    from v2f_cli.envs.engine import resolve_engine
+    from v2f_cli.envs.engine import POOLED, resolve_engine
     from v2f_cli.envs.presets import get_preset
 
     try:
         engine = resolve_engine(config.engine, get_preset(config.env), config.obs, config.num_envs)
     except UserError:
         engine = "sync"  # the trial itself reports what is wrong
-    stepping = min(config.engine_workers, config.num_envs) if engine.startswith("envpool") else 1
+    stepping = min(config.engine_workers, config.num_envs) if engine in POOLED else 1
     return max(1, config.torch_threads, stepping)
