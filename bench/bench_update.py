@@ -9,6 +9,7 @@ learner can be compared for speed and for identical numbers. Run as a file, with
     python bench/bench_update.py                                   # this tree
     git worktree add /tmp/v2f-old 0276175
     PYTHONPATH=/tmp/v2f-old python bench/bench_update.py --out /tmp/old.json
+    python bench/bench_update.py --threads 2 --out /tmp/two.json   # torch threads
 """
 
 from __future__ import annotations
@@ -52,13 +53,15 @@ def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(prog="bench/bench_update.py", description=__doc__)
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--out", type=Path, default=RESULTS)
+    p.add_argument("--threads", type=int, default=1, help="torch intra-op threads.")
     args = p.parse_args(argv)
     import torch
 
     import v2f_cli
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     result: dict = {"v2f_cli": str(Path(v2f_cli.__file__).parent), "shapes": {}}
+    result["torch_threads"] = args.threads
     for name, (samples, minibatches) in SHAPES.items():
         runs = [one_update(samples, minibatches) for _ in range(args.reps)]
         seconds = [s for s, _ in runs]

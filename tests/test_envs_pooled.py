@@ -134,11 +134,15 @@ ANT_TINY = {
 }
 
 
-def test_auto_takes_envpool_where_a_preset_has_it_and_sync_elsewhere():
+def test_auto_takes_envpool_async_where_a_preset_has_it_and_sync_elsewhere():
     from v2f_cli.envs.engine import resolve_engine
     from v2f_cli.errors import UserError
 
-    assert resolve_engine("auto", get_preset("ant")) == "envpool"
+    assert resolve_engine("auto", get_preset("ant"), num_envs=8) == "envpool-async"
+    assert resolve_engine("auto", get_preset("ant"), num_envs=2) == "envpool-async"
+    # one copy cannot be split into batches: the lockstep pool
+    assert resolve_engine("auto", get_preset("ant"), num_envs=1) == "envpool"
+    assert resolve_engine("auto", get_preset("toy"), num_envs=8) == "sync"
     assert resolve_engine("auto", get_preset("toy")) == "sync"
     assert resolve_engine("sync", get_preset("ant")) == "sync"
     with pytest.raises(UserError, match="no EnvPool version"):
@@ -168,19 +172,24 @@ def test_envpool_with_other_mujoco_bindings_is_refused_and_auto_avoids_it(monkey
         resolve_engine("envpool", get_preset("ant"))
 
 
-def test_a_pooled_run_is_reproducible_and_resumes_to_the_end(tmp_path):
+@pytest.mark.parametrize(
+    ("engine", "recorded", "env_class"),
+    [("auto", "envpool-async", "PipelinedEnvPool"), ("envpool", "envpool", "EnvPoolVectorEnv")],
+)
+def test_a_pooled_run_is_reproducible_and_resumes_to_the_end(tmp_path, engine, recorded, env_class):
     from learner_helpers import log_without_timing, train
 
     from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 
-    a, trainer, result = train(ANT_TINY, tmp_path / "a")
+    cfg = ANT_TINY | {"engine": engine}
+    a, trainer, result = train(cfg, tmp_path / "a")
     assert result.status == "finished"
-    assert a.load().config["engine"] == "envpool"
-    assert type(trainer.env).__name__ == "EnvPoolVectorEnv"
-    b, _, _ = train(ANT_TINY, tmp_path / "b")
+    assert a.load().config["engine"] == recorded  # what auto took, not "auto"
+    assert type(trainer.env).__name__ == env_class
+    b, _, _ = train(cfg, tmp_path / "b")
     log_a = log_without_timing(a.log_path)
     assert log_a == log_without_timing(b.log_path)
-    cut, _, result = train(ANT_TINY, tmp_path / "cut", stop_after=2)
+    cut, _, result = train(cfg, tmp_path / "cut", stop_after=2)
     assert result.status == "interrupted"
     resumed = reopen_run(cut)
     assert resumed.iteration == 2

@@ -206,9 +206,9 @@ class TrainConfig(BaseModel):
     engine: Literal["auto", "sync", "envpool", "envpool-async"] = Field(
         "auto",
         description=(
-            "How the copies are stepped: sync (one process), envpool (EnvPool's threads) or "
-            "envpool-async (half the copies step while the actor acts). auto takes envpool "
-            "where it can, else sync; a run records the engine it used."
+            "How copies are stepped: sync (one process), envpool (EnvPool's threads), "
+            "envpool-async (half step while the actor acts). auto: envpool-async where it "
+            "can (envpool for 1 copy), else sync. A run records its engine."
         ),
     )
     engine_workers: int = Field(

@@ -6,8 +6,10 @@ stepped while Python picks the others' actions); each is a
 ``envpool`` steps the same dynamics as ``sync`` (checked step by step against
 Gymnasium) with its own reset-noise stream, so its runs are reproducible among
 themselves but not transition for transition equal to sync's. ``auto`` (the
-default) takes envpool where the preset has it and the installed EnvPool and
-mujoco are a checked pair, else sync.
+default) takes envpool-async where the preset has EnvPool, the installed EnvPool
+and mujoco are a checked pair and there are 2 copies or more; envpool for one
+copy; else sync. (envpool-async is 1.1-1.25x faster at the paper's shape and
+learned at least as well on 3 seeds: docs/BENCHMARKS.md, docs/REPRODUCTION.md.)
 """
 
 from __future__ import annotations
@@ -32,7 +34,9 @@ def resolve_engine(engine: str, preset: EnvPreset, obs: str = "state", num_envs:
             raise UserError("--obs pixels renders with the sync engine; use --engine sync or auto")
         return "sync"
     if engine == "auto":
-        return "envpool" if preset.envpool is not None and envpool_mismatch() is None else "sync"
+        if preset.envpool is None or envpool_mismatch() is not None:
+            return "sync"
+        return "envpool-async" if num_envs >= 2 else "envpool"
     if engine in POOLED:
         if preset.envpool is None:
             raise UserError(f"env '{preset.name}' has no EnvPool version; use --engine sync")

@@ -101,7 +101,7 @@ class RolloutCollector:
         b = self.buf
         t_steps, n = b.logprobs.shape
         episodes: list[Episode] = []
-        cut_at: list[tuple[int, np.ndarray]] = []
+        cut_at: list[tuple[int, int]] = []
         cut_obs: list[np.ndarray] = []
         inv_scale = None if scales is None else 1.0 / np.asarray(scales)
         if self.obs is None:
@@ -122,27 +122,44 @@ class RolloutCollector:
             b.done[t] = torch.from_numpy(res.terminated | res.truncated)
             cut = np.flatnonzero(res.truncated & ~res.terminated)
             if len(cut):
-                cut_at.append((t, cut))
+                cut_at += [(t, int(copy)) for copy in cut]
                 cut_obs.append(self._normalize(res.final_obs[cut], update=False))
             episodes.extend(res.episodes)
             obs = self._normalize(res.obs, update=True)
         self.obs = res.obs
+        final = np.concatenate(cut_obs) if cut_obs else None
+        self._evaluate_rollout(model, obs, cut_at, final)
+        b.episodes = episodes
+        return b
+
+    def _evaluate_rollout(
+        self,
+        model: Network,
+        last_obs: np.ndarray,
+        cut_at: list[tuple[int, int]],
+        cut_obs: np.ndarray | None,
+    ) -> None:
+        """Log-probabilities, values and next values of the stored rollout, in one pass.
+
+        ``last_obs``: the normalised observations after step T; ``cut_at``: the
+        (step, copy) of each time-limit truncation, in (step, copy) order, with
+        ``cut_obs`` their normalised true final observations, one row each: a
+        truncated copy bootstraps from its final observation, not from the reset
+        observation that followed.
+        """
+        b, on = self.buf, self.device
+        t_steps, n = b.logprobs.shape
         flat_obs = b.obs.view(t_steps * n, -1).to(on)
         flat_actions = b.actions.view(t_steps * n, -1).to(on)
         logprobs = model.dist(flat_obs).log_prob(flat_actions).sum(-1)
         b.logprobs.copy_(logprobs.view(t_steps, n))
         b.values.copy_(model.value(flat_obs).view(t_steps, n, -1))
         b.next_values[:-1] = b.values[1:]
-        b.next_values[-1] = model.value(torch.from_numpy(obs).to(on)).cpu()
-        if cut_obs:
-            # A truncated copy bootstraps from its true final observation.
-            final_values = model.value(torch.from_numpy(np.concatenate(cut_obs)).to(on)).cpu()
-            k = 0
-            for t, cut in cut_at:
-                b.next_values[t, torch.from_numpy(cut)] = final_values[k : k + len(cut)]
-                k += len(cut)
-        b.episodes = episodes
-        return b
+        b.next_values[-1] = model.value(torch.from_numpy(last_obs).to(on)).cpu()
+        if cut_obs is not None:
+            final_values = model.value(torch.from_numpy(cut_obs).to(on)).cpu()
+            for row, (step, copy) in enumerate(cut_at):
+                b.next_values[step, copy] = final_values[row]
 
     def _collect_pipelined(self, model: Network, scales: np.ndarray | None) -> Rollout:
         """T steps of every copy, each copy stepping as soon as its last step is back.
@@ -226,22 +243,14 @@ class RolloutCollector:
             self.obs_norm.observe(raw[first:].reshape(-1, env.obs_dim))
         self.obs_counted = False
         self.obs = latest
-        flat_obs = b.obs.view(t_steps * n, -1).to(on)
-        flat_actions = b.actions.view(t_steps * n, -1).to(on)
-        b.logprobs.copy_(model.dist(flat_obs).log_prob(flat_actions).sum(-1).view(t_steps, n))
-        b.values.copy_(model.value(flat_obs).view(t_steps, n, -1))
-        b.next_values[:-1] = b.values[1:]
-        last = self._normalize(latest, update=False)
-        b.next_values[-1] = model.value(torch.from_numpy(last).to(on)).cpu()
-        if cut_obs:
-            # In (t, copy) order, not arrival order: a row's rounding in a matrix
-            # product can depend on where it sits among the others.
-            order = sorted(range(len(cut_at)), key=cut_at.__getitem__)
-            cut_at = [cut_at[k] for k in order]
+        # In (t, copy) order, not arrival order: a row's rounding in a matrix product
+        # can depend on where it sits among the others.
+        order = sorted(range(len(cut_at)), key=cut_at.__getitem__)
+        final = None
+        if order:
             final = self._normalize(np.stack([cut_obs[k] for k in order]), update=False)
-            final_values = model.value(torch.from_numpy(final).to(on)).cpu()
-            for row, (step, copy) in enumerate(cut_at):
-                b.next_values[step, copy] = final_values[row]
+        last = self._normalize(latest, update=False)
+        self._evaluate_rollout(model, last, [cut_at[k] for k in order], final)
         # The lockstep path's order: by the step an episode ended in, then by copy.
         ends.sort(key=lambda end: (end[0], end[1]))
         b.episodes = [e for _, _, e in ends]
