@@ -6,6 +6,7 @@ toy trials of 1024 steps keep each test to seconds of training.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -14,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -132,30 +134,50 @@ def test_an_interrupted_sweep_run_again_does_not_redo_finished_trials(tmp_path):
     assert all(last[k]["run"] == first[k]["run"] for k in resumed)  # continued, same run
 
 
-def ray_head(extra: list[str], prefix: list[str] | None = None) -> str:
-    """Start a Ray head node for the test; its address."""
+def ray_head(extra: list[str], prefix: list[str] | None = None) -> tuple[str, subprocess.Popen]:
+    """Start a Ray head node for the test, in a process group of its own: its address,
+    and the blocking `ray start` process whose group ``ray_stop`` ends. (`ray stop`
+    would end every Ray cluster on the machine, a user's running sweeps included.)"""
     with socket.socket() as probe:  # a free port for the head's GCS
         probe.bind(("", 0))
         port = str(probe.getsockname()[1])
-    cmd = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--port", port,
-           "--num-cpus", "1", "--include-dashboard=false", "--disable-usage-stats",
+    cmd = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block", "--port",
+           port, "--num-cpus", "1", "--include-dashboard=false", "--disable-usage-stats",
            *extra]  # fmt: skip
-    started = subprocess.run([*(prefix or []), *cmd], env=ENV, capture_output=True, text=True,
-                             timeout=120)  # fmt: skip
-    text = started.stdout + started.stderr
-    m = re.search(r"ray start --address='([^']+)'", text)
-    if started.returncode != 0 or m is None:
-        pytest.skip(f"cannot start a Ray head node here: {text.strip().splitlines()[-1:]}")
-    return m.group(1)
+    head = subprocess.Popen(
+        [*(prefix or []), *cmd],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    lines: list[str] = []
+    # Drain the output for as long as the head runs, so that it never blocks on the pipe.
+    threading.Thread(target=lambda: lines.extend(head.stdout or []), daemon=True).start()
+    deadline = time.time() + 120
+    while time.time() < deadline and head.poll() is None:
+        m = re.search(r"ray start --address='([^']+)'", "".join(lines))
+        if m is not None:
+            return m.group(1), head
+        time.sleep(0.2)
+    ray_stop(head)
+    pytest.skip(f"cannot start a Ray head node here: {''.join(lines).strip().splitlines()[-1:]}")
 
 
-def ray_stop() -> None:
-    subprocess.run([str(Path(sys.executable).parent / "ray"), "stop", "--force"], env=ENV,
-                   capture_output=True, timeout=120)  # fmt: skip
+def ray_stop(head: subprocess.Popen) -> None:
+    """End the test's head node: every process of its group, and no other cluster."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(head.pid, signal.SIGTERM)
+    try:
+        head.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(head.pid, signal.SIGKILL)
+        head.wait(timeout=60)
 
 
 def test_address_runs_the_trials_on_that_cluster(tmp_path):
-    address = ray_head([])
+    address, head = ray_head([])
     try:
         runs = tmp_path / "runs"
         done = v2f("sweep", "--env", "toy", "--method", "ppo:target1", "--seeds", "0-1",
@@ -163,7 +185,7 @@ def test_address_runs_the_trials_on_that_cluster(tmp_path):
         assert done.returncode == 0, done.stderr
         assert [t["status"] for t in sweep_record(runs)["trials"]] == ["finished"] * 2
     finally:
-        ray_stop()
+        ray_stop(head)
     down = v2f("sweep", "--env", "toy", "--method", "ppo:target1", "--address", address,
                "--runs-dir", str(tmp_path / "none"))  # fmt: skip
     assert down.returncode == 2
@@ -179,13 +201,13 @@ def test_a_worker_that_cannot_write_the_runs_dir_fails_the_sweep_in_one_line(tmp
     runs = tmp_path / "runs"
     runs.mkdir()
     script = f'mount -t tmpfs -o ro tmpfs {runs} && exec "$@"'
-    address = ray_head([], prefix=["unshare", "-m", "--propagation", "private", "sh", "-c",
+    address, head = ray_head([], prefix=["unshare", "-m", "--propagation", "private", "sh", "-c",
                                    script, "sh"])  # fmt: skip
     try:
         done = v2f("sweep", "--env", "toy", "--method", "ppo:target1", "--address", address,
                    "--runs-dir", str(runs))  # fmt: skip
     finally:
-        ray_stop()
+        ray_stop(head)
     assert done.returncode == 2
     (line,) = done.stderr.strip().splitlines()
     assert "cannot write the runs dir" in line and "Read-only file system" in line
