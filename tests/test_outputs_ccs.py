@@ -96,3 +96,14 @@ def test_bad_input(runs, tmp_path):
     pts = tmp_path / "p.json"
     pts.write_text("[[1, 2]]")
     assert "not both" in one_error_line(runner.invoke(app, ["ccs", ccs, "--points", str(pts)]))
+
+
+def test_a_delta_r_above_one_says_the_bound_is_near_zero():
+    """Seed 2 of the paper-shape grid ended with Delta_max 0.17313 and Delta_r 14.7681:
+    |V_US| = 0.17313 / 14.7681 = 0.01172 at the marginal weight."""
+    from v2f_cli.report.ccs_report import delta_r_note
+
+    (line,) = delta_r_note(0.17313, 14.7681)
+    assert "0.01172" in line and "near zero" in line
+    assert delta_r_note(0.17313, 0.5) == []  # an ordinary ratio needs no note
+    assert delta_r_note(None, None) == [] and delta_r_note(0.0, 0.0) == []

@@ -213,9 +213,22 @@ def summary_lines(data: dict) -> list[str]:
         f"marginal weight {'none' if mw is None else _vec(mw, 4)}; "
         f"Delta_max {_num(data['delta_max'], 5)}, Delta_r {_num(data['delta_r'])}"
         + (" (converged)" if data["converged"] else ""),
+        *delta_r_note(data["delta_max"], data["delta_r"]),
         f"selected policy {data['selected'] or 'none yet'}",
         *refined_lines(data.get("refined"), data["selected"]),
         quality,
+    ]
+
+
+def delta_r_note(delta_max: float | None, delta_r: float | None) -> list[str]:
+    """Why a Delta_r above 1 is not a large gap: it divides by |V_US| at the marginal
+    weight, and normalised values cross zero, so a bound near zero inflates it."""
+    if delta_max is None or delta_r is None or delta_r <= 1.0 or delta_max <= 0:
+        return []
+    bound = delta_max / delta_r
+    return [
+        f"Delta_r is Delta_max / |V_US|, and |V_US| at the marginal weight is {bound:.4g}: "
+        "near zero, so the ratio is large; Delta_max is the gap in normalised units"
     ]
 
 
