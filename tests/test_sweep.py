@@ -15,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -144,14 +145,17 @@ def ray_head(extra: list[str], prefix: list[str] | None = None) -> tuple[str, su
     cmd = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block", "--port",
            port, "--num-cpus", "1", "--include-dashboard=false", "--disable-usage-stats",
            *extra]  # fmt: skip
+    ray_tmp = tempfile.mkdtemp(prefix="v2f-ray-")
     head = subprocess.Popen(
         [*(prefix or []), *cmd],
-        env=ENV,
+        # Its own temp folder: `ray start` records its address there, not in /tmp/ray.
+        env=ENV | {"RAY_TMPDIR": ray_tmp},
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
         start_new_session=True,
     )
+    head.ray_tmp = ray_tmp  # type: ignore[attr-defined]  # ray_stop removes it
     lines: list[str] = []
     # Drain the output for as long as the head runs, so that it never blocks on the pipe.
     threading.Thread(target=lambda: lines.extend(head.stdout or []), daemon=True).start()
@@ -174,6 +178,25 @@ def ray_stop(head: subprocess.Popen) -> None:
     except subprocess.TimeoutExpired:
         os.killpg(head.pid, signal.SIGKILL)
         head.wait(timeout=60)
+    shutil.rmtree(head.ray_tmp, ignore_errors=True)  # type: ignore[attr-defined]
+
+
+def test_a_local_sweep_ignores_a_cluster_that_ray_start_recorded_and_is_gone(tmp_path):
+    """Ray's default joins the address in <tmp>/ray/ray_current_cluster, and retries a
+    dead one for minutes; a sweep without --address starts a cluster of its own."""
+    ray_tmp = Path(tempfile.mkdtemp(prefix="v2f-ray-"))  # short: Ray's socket paths
+    with socket.socket() as probe:  # a port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        dead = f"127.0.0.1:{probe.getsockname()[1]}"
+    (ray_tmp / "ray").mkdir()
+    (ray_tmp / "ray" / "ray_current_cluster").write_text(dead)
+    cmd = [sys.executable, "-m", "v2f_cli", "sweep", "--env", "toy", "--method", "ppo:target1",
+           "--steps", "512", "--runs-dir", str(tmp_path / "runs")]  # fmt: skip
+    done = subprocess.run(cmd, env=ENV | {"RAY_TMPDIR": str(ray_tmp)}, capture_output=True,
+                          text=True, timeout=180)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert [t["status"] for t in sweep_record(tmp_path / "runs")["trials"]] == ["finished"]
+    shutil.rmtree(ray_tmp, ignore_errors=True)
 
 
 def test_address_runs_the_trials_on_that_cluster(tmp_path):

@@ -115,7 +115,9 @@ def connect(address: str | None, num_cpus: int | None) -> float:
         reachable(address)  # ray.init retries an address nobody serves for minutes
     try:
         if address is None:
-            ray.init(num_cpus=num_cpus, **quiet)  # type: ignore[arg-type]
+            # "local": a cluster of our own. Without it ray.init joins the last cluster
+            # that `ray start` recorded in /tmp/ray, and retries for minutes if it is gone.
+            ray.init(address="local", num_cpus=num_cpus, **quiet)  # type: ignore[arg-type]
         else:
             ray.init(address=address, **quiet)  # type: ignore[arg-type]
     except (ConnectionError, RuntimeError, ValueError) as err:
