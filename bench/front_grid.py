@@ -9,7 +9,8 @@ seed 0), the hypervolume and expected utility of its evaluated policies (as
 `v2f compare` computes them), the best Rfor among evaluated policies that survive
 (mean episode length >= 800), final Delta_r, and the wall time that the sweep record
 (``runs/<dir>/sweeps/<id>.json``, or an older ``bench.reproduce`` results file) holds,
-else run.json's created-to-updated time. Writes ``--out`` (JSON) and prints
+else run.json's created-to-updated time; a sweep record's label names the cell (runs
+of several settings share one method label). Writes ``--out`` (JSON) and prints
 a Markdown table.
 
 Then, per seed, the issue's hypervolume target: PPO_CCS's evaluated CCS against the
@@ -120,18 +121,27 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--results", type=Path, nargs="+", help="Sweep records (or reproduce results): wall times."
     )
+    p.add_argument(
+        "--only-listed",
+        action="store_true",
+        help="Only the runs the --results files name (a runs dir may hold other grids).",
+    )
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("bench/results/reuse_grid_cells.json"))
     args = p.parse_args(argv)
-    wall = {}
+    wall, labels = {}, {}
     for path in args.results or []:
         data = json.loads(path.read_text())
         # a v2f sweep record (trials) or an older bench.reproduce results file (runs)
         for r in data.get("trials", data.get("runs", [])):
             if r.get("run"):
                 wall[r["run"]] = r["wall_seconds"]
+                if r.get("label"):  # a sweep's label tells its settings apart
+                    labels[r["run"]] = r["label"]
     runs = [(f, r) for f, r in list_runs(args.runs_dir) if r.status == "finished"]
+    if args.only_listed:
+        runs = [(f, r) for f, r in runs if r.id in wall]
     evaluated = [(r, evaluations(f, r, args.episodes, args.seed)) for f, r in runs]
     # one scale for every run, as v2f compare uses one per table
     every = np.array([e.mean for _, results in evaluated for e in results.values()])
@@ -139,7 +149,9 @@ def main(argv: list[str] | None = None) -> None:
     cells = []
     for record, results in evaluated:
         seconds = wall.get(record.id, record_seconds(record))
-        cells.append(run_figures(record, results, scale) | {"wall_seconds": seconds})
+        figures = run_figures(record, results, scale)
+        figures["label"] = labels.get(record.id, figures["label"])
+        cells.append(figures | {"wall_seconds": seconds})
     unions = single_objective_unions(evaluated, scale)
     args.out.write_text(json.dumps({"cells": cells, "unions": unions}, indent=2) + "\n")
     print(
