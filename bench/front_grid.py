@@ -13,9 +13,11 @@ else run.json's created-to-updated time; a sweep record's label names the cell (
 of several settings share one method label). Writes ``--out`` (JSON) and prints
 a Markdown table.
 
-Then, per seed, the issue's hypervolume target: PPO_CCS's evaluated CCS against the
-union of the single-objective PPO runs of that seed (each trained with the whole
-budget), on the same scale. Those rows go to ``--out``'s ``unions`` entry.
+For each PPO_CCS run, its CCS members and how many of them the same seed's PPO on
+the env reward dominates. Then, per seed, the issue's hypervolume target:
+PPO_CCS's evaluated CCS against the union of the single-objective PPO runs of that
+seed (each trained with the whole budget), on the same scale. Those rows go to
+``--out``'s ``unions`` entry.
 """
 
 from __future__ import annotations
@@ -109,6 +111,27 @@ def single_objective_unions(evaluated, scale: FrontScale) -> list[dict]:
     return unions
 
 
+def dominated_by_env_ppo(evaluated, cells: list[dict]) -> None:
+    """Per PPO_CCS cell: its CCS members, and how many of them the same seed's PPO on
+    the env reward dominates (at least as good on every objective, better on one)."""
+    env_ppo = {
+        record.seed: np.array(results[str(record.summary.selected)].mean)
+        for record, results in evaluated
+        if record.algo == "ppo" and record.config.get("objective") == "env"
+    }
+    for (record, results), cell in zip(evaluated, cells, strict=True):
+        if not method_of(record.algo).has_ccs:
+            continue
+        members = [np.array(results[m].mean) for m in record.summary.ccs_snapshots]
+        cell["ccs_members"] = len(members)
+        base = env_ppo.get(record.seed)
+        cell["dominated_by_env_ppo"] = (
+            None
+            if base is None
+            else sum(bool(np.all(base >= m) and np.any(base > m)) for m in members)
+        )
+
+
 def record_seconds(record) -> float:
     """created to the last update of run.json: training plus the selection replays."""
     start, end = (datetime.fromisoformat(t) for t in (record.created, record.updated))
@@ -152,6 +175,7 @@ def main(argv: list[str] | None = None) -> None:
         figures = run_figures(record, results, scale)
         figures["label"] = labels.get(record.id, figures["label"])
         cells.append(figures | {"wall_seconds": seconds})
+    dominated_by_env_ppo(evaluated, cells)
     unions = single_objective_unions(evaluated, scale)
     args.out.write_text(json.dumps({"cells": cells, "unions": unions}, indent=2) + "\n")
     print(
