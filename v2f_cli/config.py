@@ -369,7 +369,10 @@ def toml_value(value: Any) -> str:
 
 
 def _comment(text: str) -> list[str]:
-    return textwrap.wrap(text, width=86, initial_indent="# ", subsequent_indent="# ")
+    # Whole words only: a name like envpool-async must stay in one piece.
+    return textwrap.wrap(
+        text, width=86, initial_indent="# ", subsequent_indent="# ", break_on_hyphens=False
+    )
 
 
 def _field_lines(name: str, field, value: Any) -> list[str]:
