@@ -18,6 +18,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -135,80 +136,74 @@ def test_an_interrupted_sweep_run_again_does_not_redo_finished_trials(tmp_path):
     assert all(last[k]["run"] == first[k]["run"] for k in resumed)  # continued, same run
 
 
-def ray_head(extra: list[str], prefix: list[str] | None = None) -> tuple[str, subprocess.Popen]:
-    """Start a Ray head node for the test, in a process group of its own: its address,
-    and the blocking `ray start` process whose group ``ray_stop`` ends. (`ray stop`
-    would end every Ray cluster on the machine, a user's running sweeps included.)"""
+@contextlib.contextmanager
+def ray_head(extra: list[str], prefix: list[str] | None = None) -> Iterator[str]:
+    """A Ray head node for the test: its address. It runs in a process group of its
+    own, which the exit ends, and keeps its address in its own temp folder: `ray stop`
+    would end every Ray cluster on the machine, a user's running sweeps included, and
+    /tmp/ray would then name a cluster that is gone."""
     with socket.socket() as probe:  # a free port for the head's GCS
         probe.bind(("", 0))
         port = str(probe.getsockname()[1])
     cmd = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block", "--port",
            port, "--num-cpus", "1", "--include-dashboard=false", "--disable-usage-stats",
            *extra]  # fmt: skip
-    ray_tmp = tempfile.mkdtemp(prefix="v2f-ray-")
-    head = subprocess.Popen(
-        [*(prefix or []), *cmd],
-        # Its own temp folder: `ray start` records its address there, not in /tmp/ray.
-        env=ENV | {"RAY_TMPDIR": ray_tmp},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
-    head.ray_tmp = ray_tmp  # type: ignore[attr-defined]  # ray_stop removes it
-    lines: list[str] = []
-    # Drain the output for as long as the head runs, so that it never blocks on the pipe.
-    threading.Thread(target=lambda: lines.extend(head.stdout or []), daemon=True).start()
-    deadline = time.time() + 120
-    while time.time() < deadline and head.poll() is None:
-        m = re.search(r"ray start --address='([^']+)'", "".join(lines))
-        if m is not None:
-            return m.group(1), head
-        time.sleep(0.2)
-    ray_stop(head)
-    pytest.skip(f"cannot start a Ray head node here: {''.join(lines).strip().splitlines()[-1:]}")
-
-
-def ray_stop(head: subprocess.Popen) -> None:
-    """End the test's head node: every process of its group, and no other cluster."""
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(head.pid, signal.SIGTERM)
-    try:
-        head.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        os.killpg(head.pid, signal.SIGKILL)
-        head.wait(timeout=60)
-    shutil.rmtree(head.ray_tmp, ignore_errors=True)  # type: ignore[attr-defined]
+    with tempfile.TemporaryDirectory(prefix="v2f-ray-", ignore_cleanup_errors=True) as ray_tmp:
+        head = subprocess.Popen(
+            [*(prefix or []), *cmd],
+            env=ENV | {"RAY_TMPDIR": ray_tmp},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        lines: list[str] = []
+        # Drain the output for as long as the head runs, so that it never blocks on it.
+        threading.Thread(target=lambda: lines.extend(head.stdout or []), daemon=True).start()
+        try:
+            deadline = time.time() + 120
+            while (m := re.search(r"ray start --address='([^']+)'", "".join(lines))) is None:
+                if time.time() > deadline or head.poll() is not None:
+                    last = "".join(lines).strip().splitlines()[-1:]
+                    pytest.skip(f"cannot start a Ray head node here: {last}")
+                time.sleep(0.2)
+            yield m.group(1)
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(head.pid, signal.SIGTERM)
+            try:
+                head.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                os.killpg(head.pid, signal.SIGKILL)
+                head.wait(timeout=60)
 
 
 def test_a_local_sweep_ignores_a_cluster_that_ray_start_recorded_and_is_gone(tmp_path):
     """Ray's default joins the address in <tmp>/ray/ray_current_cluster, and retries a
     dead one for minutes; a sweep without --address starts a cluster of its own."""
-    ray_tmp = Path(tempfile.mkdtemp(prefix="v2f-ray-"))  # short: Ray's socket paths
     with socket.socket() as probe:  # a port nobody listens on
         probe.bind(("127.0.0.1", 0))
         dead = f"127.0.0.1:{probe.getsockname()[1]}"
-    (ray_tmp / "ray").mkdir()
-    (ray_tmp / "ray" / "ray_current_cluster").write_text(dead)
     cmd = [sys.executable, "-m", "v2f_cli", "sweep", "--env", "toy", "--method", "ppo:target1",
            "--steps", "512", "--runs-dir", str(tmp_path / "runs")]  # fmt: skip
-    done = subprocess.run(cmd, env=ENV | {"RAY_TMPDIR": str(ray_tmp)}, capture_output=True,
-                          text=True, timeout=180)  # fmt: skip
+    with tempfile.TemporaryDirectory(
+        prefix="v2f-ray-", ignore_cleanup_errors=True
+    ) as ray_tmp:  # short: socket paths
+        (Path(ray_tmp) / "ray").mkdir()
+        (Path(ray_tmp) / "ray" / "ray_current_cluster").write_text(dead)
+        done = subprocess.run(cmd, env=ENV | {"RAY_TMPDIR": ray_tmp}, capture_output=True,
+                              text=True, timeout=180)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert [t["status"] for t in sweep_record(tmp_path / "runs")["trials"]] == ["finished"]
-    shutil.rmtree(ray_tmp, ignore_errors=True)
 
 
 def test_address_runs_the_trials_on_that_cluster(tmp_path):
-    address, head = ray_head([])
-    try:
+    with ray_head([]) as address:
         runs = tmp_path / "runs"
         done = v2f("sweep", "--env", "toy", "--method", "ppo:target1", "--seeds", "0-1",
                    "--steps", "512", "--address", address, "--runs-dir", str(runs))  # fmt: skip
         assert done.returncode == 0, done.stderr
         assert [t["status"] for t in sweep_record(runs)["trials"]] == ["finished"] * 2
-    finally:
-        ray_stop(head)
     down = v2f("sweep", "--env", "toy", "--method", "ppo:target1", "--address", address,
                "--runs-dir", str(tmp_path / "none"))  # fmt: skip
     assert down.returncode == 2
@@ -224,13 +219,10 @@ def test_a_worker_that_cannot_write_the_runs_dir_fails_the_sweep_in_one_line(tmp
     runs = tmp_path / "runs"
     runs.mkdir()
     script = f'mount -t tmpfs -o ro tmpfs {runs} && exec "$@"'
-    address, head = ray_head([], prefix=["unshare", "-m", "--propagation", "private", "sh", "-c",
-                                   script, "sh"])  # fmt: skip
-    try:
+    unshared = ["unshare", "-m", "--propagation", "private", "sh", "-c", script, "sh"]
+    with ray_head([], prefix=unshared) as address:
         done = v2f("sweep", "--env", "toy", "--method", "ppo:target1", "--address", address,
                    "--runs-dir", str(runs))  # fmt: skip
-    finally:
-        ray_stop(head)
     assert done.returncode == 2
     (line,) = done.stderr.strip().splitlines()
     assert "cannot write the runs dir" in line and "Read-only file system" in line

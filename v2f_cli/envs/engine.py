@@ -8,7 +8,7 @@ Gymnasium) with its own reset-noise stream, so its runs are reproducible among
 themselves but not transition for transition equal to sync's. ``auto`` (the
 default) takes envpool-async where the preset has EnvPool, the installed EnvPool
 and mujoco are a checked pair and there are 2 copies or more; envpool for one
-copy; else sync. (envpool-async is 1.1-1.25x faster at the paper's shape and
+copy; else sync. (envpool-async is 1.08-1.25x faster at the paper's shape and
 learned at least as well on 3 seeds: docs/BENCHMARKS.md, docs/REPRODUCTION.md.)
 """
 

@@ -245,12 +245,10 @@ class RolloutCollector:
         self.obs = latest
         # In (t, copy) order, not arrival order: a row's rounding in a matrix product
         # can depend on where it sits among the others.
-        order = sorted(range(len(cut_at)), key=cut_at.__getitem__)
-        final = None
-        if order:
-            final = self._normalize(np.stack([cut_obs[k] for k in order]), update=False)
+        cuts = sorted(zip(cut_at, cut_obs, strict=True), key=lambda cut: cut[0])
+        final = self._normalize(np.stack([o for _, o in cuts]), update=False) if cuts else None
         last = self._normalize(latest, update=False)
-        self._evaluate_rollout(model, last, [cut_at[k] for k in order], final)
+        self._evaluate_rollout(model, last, [at for at, _ in cuts], final)
         # The lockstep path's order: by the step an episode ended in, then by copy.
         ends.sort(key=lambda end: (end[0], end[1]))
         b.episodes = [e for _, _, e in ends]
