@@ -163,6 +163,15 @@ class TrainConfig(BaseModel):
         gt=0,
         description="Weights each phase explores (a segment is a run of PPO iterations).",
     )
+    phase_rounds: int = Field(
+        1,
+        gt=0,
+        description=(
+            "Passes through the phase order; each pass takes its share of every phase's "
+            "segments, so a region is visited again after the others found their members "
+            "(1: each phase once, as in the paper)."
+        ),
+    )
     reuse: Reuse = Field(
         "best",
         description=(

@@ -80,7 +80,12 @@ class PPOCCS:
         order = [preset.objective_index(name) for name in names]
         shares = cfg.phase_shares or [1.0] * len(order)
         segments = plan_segments(
-            cfg.iterations, order, shares, cfg.segments_per_phase, cfg.refine_share
+            cfg.iterations,
+            order,
+            shares,
+            cfg.segments_per_phase,
+            cfg.refine_share,
+            cfg.phase_rounds,
         )
         return AolsSchedule(
             segments,

@@ -125,21 +125,40 @@ def plan_segments(
     shares: list[float],
     segments_per_phase: int,
     refine_share: float = 0.0,
+    rounds: int = 1,
 ) -> list[Segment]:
     """The phases' segments, then the refinement segment (``refine_share`` of the
     iterations, rounded, at least one when the share is positive; AOLS keeps at least
-    one iteration)."""
+    one iteration).
+
+    With ``rounds`` > 1 each objective's segments are dealt over that many passes
+    through ``order`` (its first segments in the first pass, and so on), so a region
+    is visited again once the other phases have added their members: a corner weight
+    that only appears then (between a stander found early and a runner found late)
+    can still be trained. The segments and their lengths are those of one round;
+    only their order changes. ``Segment.phase`` is round * len(order) + position.
+    """
     refine = 0
     if refine_share > 0 and total_iterations > 1:
         refine = min(total_iterations - 1, max(1, round(total_iterations * refine_share)))
+    per_phase = [
+        split_evenly(iters, segments_per_phase)
+        for iters in phase_iterations(total_iterations - refine, shares)
+    ]
     segments: list[Segment] = []
-    for phase, (objective, iters) in enumerate(
-        zip(order, phase_iterations(total_iterations - refine, shares), strict=True)
-    ):
-        for n in split_evenly(iters, segments_per_phase):
-            segments.append(Segment(phase, objective, len(segments), n))
+    for r in range(rounds):
+        for k, (objective, lengths) in enumerate(zip(order, per_phase, strict=True)):
+            # Visit r takes this phase's r-th share of its segments (none when it has
+            # fewer segments than rounds).
+            dealt = split_evenly(len(lengths), rounds)
+            start = sum(dealt[:r])
+            chunk = lengths[start : start + dealt[r]] if r < len(dealt) else []
+            if not chunk:
+                continue
+            for n in chunk:
+                segments.append(Segment(r * len(order) + k, objective, len(segments), n))
     if refine:
-        segments.append(Segment(len(order), -1, len(segments), refine, refine=True))
+        segments.append(Segment(rounds * len(order), -1, len(segments), refine, refine=True))
     return segments
 
 
