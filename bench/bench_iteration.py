@@ -8,7 +8,11 @@ For each engine, with the paper's shape (8 copies x 2048 steps, 32 minibatches o
 * ``rollout``: ``RolloutCollector.collect`` (actor sampling, observation
   normalisation, reward scaling, bookkeeping, the batched log-prob and value
   pass), the real code of an iteration;
-* ``update``: ``ppo_update`` on that rollout (engine-independent).
+* ``update``: ``ppo_update`` on that rollout (engine-independent);
+* ``ceiling``: the throughput bench's raw stepping ceiling (one Gymnasium Ant-v5
+  per core, random actions), measured in the same repetition, so that the
+  rollout's share of it is not thrown off by the machine's drift between
+  benches (issue 16's target: the rollout at 85% of it).
 
 It explains the throughput benchmark: an iteration is rollout + GAE + update, and
 on-policy PPO cannot overlap the update with the next rollout. Medians over
@@ -37,6 +41,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--num-steps", type=int, default=2048)
     p.add_argument("--reps", type=int, default=3)
+    p.add_argument("--ceiling-seconds", type=float, default=5.0)
     p.add_argument("--out", type=Path, default=RESULTS)
     return p.parse_args(argv)
 
@@ -50,6 +55,15 @@ def time_stepping(env, steps: int, rng: np.random.Generator) -> float:
     for a in actions:
         env.step(a)
     return time.perf_counter() - t0
+
+
+def ceiling_rate(args) -> float:
+    """The 2-core raw stepping ceiling now (bench_throughput's measurement)."""
+    import os
+
+    from bench.bench_throughput import stepping_ceiling
+
+    return stepping_ceiling(os.cpu_count() or 1, args.ceiling_seconds, 0)["steps_per_second"]
 
 
 def measure(engine: str, args) -> dict:
@@ -79,8 +93,10 @@ def measure(engine: str, args) -> dict:
     weight = torch.full((preset.n_objectives,), 1.0 / preset.n_objectives)
     rng = np.random.default_rng(0)
     out: dict[str, list[float]] = {"stepping": [], "rollout": [], "gae": [], "update": []}
+    ceilings: list[float] = []
     try:
         for _ in range(args.reps):
+            ceilings.append(ceiling_rate(args))
             out["stepping"].append(time_stepping(env, args.num_steps, rng))
             collector.start(0)
             t0 = time.perf_counter()
@@ -106,9 +122,13 @@ def measure(engine: str, args) -> dict:
         env.close()
     med = {k: statistics.median(v) for k, v in out.items()}
     iteration = med["rollout"] + med["gae"] + med["update"]
+    shares = [batch_size / r / c for r, c in zip(out["rollout"], ceilings, strict=True)]
     return {
         "seconds": med,
         "raw_seconds": out,
+        "ceiling_steps_per_second": ceilings,
+        "rollout_vs_ceiling": statistics.median(shares),
+        "rollout_vs_ceiling_per_rep": shares,
         "stepping_steps_per_second": batch_size / med["stepping"],
         "rollout_steps_per_second": batch_size / med["rollout"],
         "iteration_seconds": iteration,
@@ -130,7 +150,8 @@ def main(argv: list[str] | None = None) -> dict:
             f"{engine:8s} stepping {r['stepping_steps_per_second']:6.0f} steps/s | rollout "
             f"{s['rollout']:.2f} s ({r['rollout_steps_per_second']:.0f} steps/s) | gae "
             f"{s['gae'] * 1000:.0f} ms | update {s['update']:.2f} s | iteration "
-            f"{r['iteration_steps_per_second']:.0f} steps/s"
+            f"{r['iteration_steps_per_second']:.0f} steps/s | rollout at "
+            f"{r['rollout_vs_ceiling']:.0%} of the ceiling (median of per-rep shares)"
         )
     record = {
         "benchmark": "iteration breakdown, PPO_CCS on Ant-v5",

@@ -214,3 +214,57 @@ def test_a_record_without_an_engine_resumes_on_sync_not_auto(tmp_path):
     trainer = reopen_run(cut)
     assert trainer.cfg.engine == "sync"
     assert run_training(cut, trainer, None, StopFlag(), resumed=True).status == "finished"
+
+
+def test_the_raw_pool_returns_what_envpools_own_wrappers_return():
+    """RawPool skips EnvPool's per-call Python; the arrays must be the same ones."""
+    import envpool
+
+    from v2f_cli.envs.pooled import RawPool
+
+    preset = get_preset("ant")
+    keys = list(preset.envpool.info_keys or preset.info_keys)
+
+    def make():
+        kwargs = dict(preset.envpool.kwargs)
+        return envpool.make(preset.envpool.task_id, env_type="gymnasium", num_envs=3,
+                            batch_size=3, num_threads=1, seed=7, **kwargs)  # fmt: skip
+
+    wrapped, raw = make(), RawPool(make(), keys)
+    obs, info = wrapped.reset()
+    raw.reset(np.arange(3))
+    first = raw.recv()
+    np.testing.assert_array_equal(first.obs, obs)
+    np.testing.assert_array_equal(first.env_id, info["env_id"])
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        action = rng.uniform(-1, 1, size=(3, 8))  # float64: RawPool casts as EnvPool does
+        obs, reward, terminated, truncated, info = wrapped.step(action, np.arange(3))
+        raw.send(action, np.arange(3))
+        got = raw.recv()
+        np.testing.assert_array_equal(got.obs, obs)
+        np.testing.assert_array_equal(got.reward, reward)
+        np.testing.assert_array_equal(got.terminated, terminated)
+        np.testing.assert_array_equal(got.env_id, info["env_id"])
+        expected = np.stack([np.asarray(info[k], np.float64) for k in keys], 1)
+        np.testing.assert_array_equal(got.components, expected)
+
+
+def test_envpools_workers_yield_to_the_python_thread():
+    """Its worker threads run under SCHED_BATCH, so a step sent to them does not
+    preempt the thread that sent it; that thread keeps its own policy."""
+    import os
+
+    if not hasattr(os, "sched_getscheduler"):
+        pytest.skip("thread scheduling policies are Linux's")
+    from v2f_cli.envs.pooled import _thread_ids
+
+    before = _thread_ids()
+    env = EnvPoolVectorEnv(get_preset("ant"), 2, threads=2)
+    workers = _thread_ids() - before
+    assert workers, "EnvPool started no threads of its own"
+    assert {os.sched_getscheduler(t) for t in workers} == {os.SCHED_BATCH}
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    env.reset(seed=1)  # a rebuilt pool's workers too
+    assert all(os.sched_getscheduler(t) == os.SCHED_BATCH for t in _thread_ids() - before)
+    env.close()

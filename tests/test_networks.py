@@ -90,3 +90,12 @@ def test_bad_arguments():
         ActorCritic(3, 2, 2, critic="shared")
     with pytest.raises(ValueError, match="positive"):
         ActorCritic(3, 2, 0)
+
+
+@pytest.mark.parametrize("hidden", [(64, 64), (16,), ()])
+def test_the_rollouts_mean_function_is_action_mean_to_the_bit(hidden):
+    torch.manual_seed(0)
+    model = ActorCritic(11, 3, 2, hidden=hidden)
+    obs = torch.randn(8, 11)
+    with torch.no_grad():
+        assert torch.equal(model.mean_function()(obs), model.action_mean(obs))

@@ -27,7 +27,9 @@ seeded from that count (the sync engine resumes bit for bit).
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import os
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -68,6 +70,89 @@ def envpool_mismatch() -> str | None:
     return None
 
 
+@dataclass
+class Batch:
+    """One batch back from EnvPool: the copies' ids and their step's results."""
+
+    env_id: np.ndarray  # (K,) int
+    obs: np.ndarray  # (K, ...) as EnvPool gives it
+    reward: np.ndarray  # (K,) the env's scalar reward
+    terminated: np.ndarray  # (K,) bool
+    components: np.ndarray  # (K, I) float64, the preset's info keys in order
+
+
+class RawPool:
+    """EnvPool's C++ ``_send``/``_recv``/``_reset``, without the Python its wrappers run
+    at every call.
+
+    ``send`` and ``recv`` rebuild a config dict and a pytree per call, about a tenth
+    of the main thread's work in a pipelined rollout. Here the positions of the keys
+    in EnvPool's flat lists are read once; the arrays are the ones the wrappers would
+    return (termination is ``done & ~trunc``, as its Gymnasium wrapper computes it).
+    These are private names, used only with the EnvPool release v2f checks against
+    (ENVPOOL_MUJOCO).
+    """
+
+    def __init__(self, pool, info_keys: list[str]):
+        if pool.config.get("max_num_players", 1) != 1:
+            raise ValueError("v2f steps single-agent EnvPool tasks only")
+        self.pool = pool
+        keys = list(pool._state_keys)
+        self._env_id, self._done, self._trunc = (
+            keys.index(k) for k in ("info:env_id", "done", "trunc")
+        )
+        self._reward, self._obs = keys.index("reward"), keys.index("obs")
+        self._info = [keys.index(f"info:{k}") for k in info_keys]
+        self._action_keys = list(pool._action_keys)
+        self._action_dtype = pool.action_space.dtype
+
+    def send(self, actions: np.ndarray, ids: np.ndarray) -> None:
+        ids = np.asarray(ids, np.int32)
+        parts = {
+            "env_id": ids,
+            "players.env_id": ids,  # one player per copy
+            "action": np.ascontiguousarray(actions, dtype=self._action_dtype),
+        }
+        self.pool._send([parts[k] for k in self._action_keys])
+
+    def reset(self, ids: np.ndarray) -> None:
+        self.pool._reset(np.asarray(ids, np.int32))
+
+    def close(self) -> None:
+        self.pool = None  # EnvPool's threads end with the pool
+
+    def recv(self) -> Batch:
+        state = self.pool._recv()
+        info = [np.asarray(state[i], np.float64) for i in self._info]
+        return Batch(
+            env_id=np.asarray(state[self._env_id]),
+            obs=state[self._obs],
+            reward=state[self._reward],
+            terminated=np.asarray(state[self._done] & ~state[self._trunc], bool),
+            components=np.stack(info, 1) if info else np.zeros((len(state[self._reward]), 0)),
+        )
+
+
+def _thread_ids() -> set[int]:
+    try:
+        return {int(t) for t in os.listdir("/proc/self/task")}
+    except OSError:  # not Linux
+        return set()
+
+
+def _yield_to_python(threads: set[int]) -> None:
+    """Put EnvPool's worker threads under SCHED_BATCH (Linux): a worker woken by a
+    send then no longer preempts the Python thread that sent it, which has the next
+    batch's actions to compute. On two cores the main thread lost about 0.8 s of
+    each 16k-step rollout to such preemptions (wall time in ``_send`` against 0.15 s
+    of its CPU time). Best effort: where the policy cannot be set, nothing changes."""
+    if not hasattr(os, "sched_setscheduler"):
+        return
+    for tid in threads:
+        with contextlib.suppress(OSError):  # a thread gone, or a system that refuses
+            os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
+
+
 class EnvPoolVectorEnv:
     """N copies of a preset in one EnvPool (a :class:`~v2f_cli.envs.interface.VectorEnv`)."""
 
@@ -86,18 +171,18 @@ class EnvPoolVectorEnv:
         self.time_limit = int(limit)
         self.steps = 0  # vector steps taken since the last seeded reset
         self._seed = 0
-        self._pool = self._make(self._seed)
-        space = self._pool.observation_space
         self.info_keys = self.spec.info_keys or preset.info_keys
         if len(self.info_keys) != len(preset.info_keys):
             raise ValueError(f"preset {preset.name!r}: envpool.info_keys must match info_keys")
+        self._pool = self._make(self._seed)
+        space = self._pool.pool.observation_space
         self._obs_dim = self.spec.obs_dim or int(np.prod(space.shape))
         self.single_observation_space = gym.spaces.Box(
             space.low.reshape(-1)[: self._obs_dim].astype(np.float32),
             space.high.reshape(-1)[: self._obs_dim].astype(np.float32),
             dtype=np.float32,
         )
-        self.single_action_space = self._pool.action_space
+        self.single_action_space = self._pool.pool.action_space
         self._obs = np.zeros((num_envs, self._obs_dim), dtype=np.float32)
         self._ids = np.arange(num_envs)
         self._needs_reset = True
@@ -115,7 +200,7 @@ class EnvPoolVectorEnv:
         returns every copy, in id order."""
         return self.num_envs, self.num_envs
 
-    def _make(self, seed: int):
+    def _make(self, seed: int) -> RawPool:
         import envpool
 
         kwargs = dict(self.spec.kwargs)
@@ -123,7 +208,8 @@ class EnvPoolVectorEnv:
         # last allowed step as truncated only, where Gymnasium says terminated too.
         kwargs["max_episode_steps"] = NO_TIME_LIMIT
         envs, batch = self._pool_shape()
-        return envpool.make(
+        before = _thread_ids()
+        pool = envpool.make(
             self.spec.task_id,
             env_type="gymnasium",
             num_envs=envs,
@@ -132,6 +218,8 @@ class EnvPoolVectorEnv:
             seed=seed % 2**31,  # EnvPool takes int32 seeds (copy i gets seed + i)
             **kwargs,
         )
+        _yield_to_python(_thread_ids() - before)
+        return RawPool(pool, self.info_keys)
 
     def _keep(self, obs: np.ndarray) -> np.ndarray:
         flat = int(np.prod(obs.shape[1:]))  # not -1: a batch may hold none of our copies
@@ -153,32 +241,29 @@ class EnvPoolVectorEnv:
         self.steps = 0
 
     def _start_episodes(self) -> None:
-        obs, info = self._pool.reset()
-        self._obs[info["env_id"]] = self._keep(obs)
-
-    def _rewards(self, info: dict) -> np.ndarray:
-        """The reward components of a batch, (K, I), from EnvPool's info."""
-        return np.stack([np.asarray(info[k], np.float64) for k in self.info_keys], 1)
+        self._pool.reset(self._ids)
+        first = self._pool.recv()
+        self._obs[first.env_id] = self._keep(first.obs)
 
     def step(self, actions: np.ndarray) -> StepResult:
         if self._needs_reset:
             raise RuntimeError("reset() the EnvPoolVectorEnv before stepping it")
-        obs, reward, terminated, _, info = self._pool.step(
-            np.asarray(actions, dtype=self.single_action_space.dtype)
-        )
-        if not np.array_equal(info["env_id"], self._ids):
+        self._pool.send(actions, self._ids)
+        got = self._pool.recv()
+        if not np.array_equal(got.env_id, self._ids):
             raise RuntimeError("EnvPool returned the copies out of order")
-        rewards = self._rewards(info)
-        scalar = np.asarray(reward, np.float64)
-        terminated = np.asarray(terminated, bool)
+        rewards = got.components
+        scalar = np.asarray(got.reward, np.float64)
+        terminated = got.terminated
         # Gymnasium's TimeLimit: truncated at the limit, whether or not it also terminated.
         truncated = self.tracker.truncated(self.time_limit)
-        final_obs = self._keep(obs).astype(np.float32, copy=True)
+        final_obs = self._keep(got.obs).astype(np.float32, copy=True)
         self._obs[:] = final_obs
         done = np.flatnonzero(terminated | truncated)
         if len(done):
-            first, first_info = self._pool.reset(done.astype(np.int32))
-            self._obs[first_info["env_id"]] = self._keep(first)
+            self._pool.reset(done)
+            first = self._pool.recv()
+            self._obs[first.env_id] = self._keep(first.obs)
         self.steps += 1
         episodes = self.tracker.record(rewards, scalar, terminated, truncated)
         return StepResult(
@@ -198,7 +283,7 @@ class EnvPoolVectorEnv:
         self.steps = int(state["steps"])
 
     def close(self) -> None:
-        self._pool = None
+        self._pool.close()
 
 
 @dataclass
@@ -257,7 +342,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
     def send_steps(self, ids: np.ndarray, actions: np.ndarray) -> None:
         if (self._op[ids] != 0).any():
             raise RuntimeError("a copy was sent a step while it still had one in flight")
-        self._pool.send(np.asarray(actions, dtype=self.single_action_space.dtype), ids)
+        self._pool.send(actions, ids)
         self._op[ids] = 1
         self.in_flight += len(ids)
 
@@ -266,7 +351,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
             return
         if (self._op[ids] != 0).any():
             raise RuntimeError("a copy was reset while it still had a step in flight")
-        self._pool._reset(np.asarray(ids, np.int32))
+        self._pool.reset(ids)
         self._op[ids] = 2
         self.in_flight += len(ids)
 
@@ -280,16 +365,16 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
             raise RuntimeError("receive() with nothing of the learner's in flight")
         if self.in_flight < self.batch:
             idle = np.flatnonzero(~self._spare_busy)[: self.batch - self.in_flight]
-            self._pool._reset(self.spares[idle])
+            self._pool.reset(self.spares[idle])
             self._spare_busy[idle] = True
             self.in_flight += len(idle)
-        obs, reward, terminated, _, info = self._pool.recv()
-        ids = np.asarray(info["env_id"])
+        got = self._pool.recv()
+        ids = got.env_id
         self.in_flight -= len(ids)
-        obs = self._keep(obs)
-        rewards = self._rewards(info)
-        scalar = np.asarray(reward, np.float64)
-        terminated = np.asarray(terminated, bool)
+        obs = self._keep(got.obs)
+        rewards = got.components
+        scalar = np.asarray(got.reward, np.float64)
+        terminated = got.terminated
         if ids.max() >= self.num_envs:  # a spare's result: drop it
             mine = ids < self.num_envs
             self._spare_busy[ids[~mine] - self.num_envs] = False

@@ -19,7 +19,7 @@ are not dominated by an arbitrary initial mean) and gain 1 on value heads.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Literal
 
 import torch
@@ -95,6 +95,11 @@ class GaussianActor(nn.Module):
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
+
+    def mean_function(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """``action_mean`` for a rollout's many small calls, under ``no_grad`` and with
+        the weights as they are now (see :meth:`ActorCritic.mean_function`)."""
+        return self.action_mean
 
     def gaussian(self, mean: torch.Tensor) -> Normal:
         return Normal(mean, self.actor_log_std.exp().expand_as(mean))
@@ -179,3 +184,23 @@ class ActorCritic(GaussianActor):
 
     def action_mean(self, obs: torch.Tensor) -> torch.Tensor:
         return self.actor_mean(obs)
+
+    def mean_function(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """The actor's mean as the same linear and tanh kernels called directly (so the
+        same numbers), without nn.Module's dispatch: a rollout calls it once per step
+        on a few rows, where the dispatch cost about as much as the arithmetic (47
+        against 27 us for 8 rows of Ant). The weights are views of the parameters,
+        valid until the optimiser next steps."""
+        linears = [m for m in self.actor_mean if isinstance(m, nn.Linear)]
+        layers = [(m.weight.detach(), m.bias.detach()) for m in linears]
+        last = len(layers) - 1
+
+        def mean(obs: torch.Tensor) -> torch.Tensor:
+            h = obs
+            for k, (w, b) in enumerate(layers):
+                h = torch._C._nn.linear(h, w, b)
+                if k < last:
+                    h = torch.tanh(h)
+            return h
+
+        return mean

@@ -109,9 +109,13 @@ class RolloutCollector:
         obs = self._normalize(self.obs, update=not self.obs_counted)
         self.obs_counted = True
         on = self.device
+        mean_of = model.mean_function()
+        std = model.actor_log_std.detach().exp()
         for t in range(t_steps):
             obs_t = torch.from_numpy(obs)
-            action = model.act(obs_t.to(on)).cpu()
+            mean = mean_of(obs_t.to(on))
+            # GaussianActor.act's draw, on the cheaper mean.
+            action = torch.normal(mean, std.expand_as(mean)).cpu()
             b.obs[t] = obs_t
             b.actions[t] = action
             # The env sees actions clipped to its box; PPO keeps the sampled ones.
@@ -187,6 +191,7 @@ class RolloutCollector:
         term_buf, done_buf = b.terminated.numpy(), b.done.numpy()
         noise = torch.randn(b.actions.shape).numpy()
         std = model.actor_log_std.detach().exp().cpu().numpy()
+        mean_of = model.mean_function()
         raw = np.zeros((t_steps, n, env.obs_dim))  # what the statistics take in at the end
         latest = self.obs.copy()  # each copy's current observation
         rows = np.zeros(obs_buf.shape[1:], np.float32)
@@ -206,7 +211,7 @@ class RolloutCollector:
             # rounding can depend on how many rows it has, and a copy's action must not
             # depend on which others came back with it.
             rows[ids] = obs
-            mean = model.action_mean(rows_t.to(on)).cpu().numpy()[ids]
+            mean = mean_of(rows_t.to(on)).cpu().numpy()[ids]
             action = mean + std * noise[t, ids]
             obs_buf[t, ids] = obs
             act_buf[t, ids] = action
