@@ -140,7 +140,14 @@ def record_seconds(record) -> float:
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--runs-dir", type=Path, default=Path("runs/grid"))
+    p.add_argument(
+        "--runs-dir",
+        type=Path,
+        nargs="+",
+        default=[Path("runs/grid")],
+        help="One or more runs dirs, pooled (one front scale for all their runs).",
+    )
+    p.add_argument("--env", help="Only runs of this env (a sweep may span several).")
     p.add_argument(
         "--results", type=Path, nargs="+", help="Sweep records (or reproduce results): wall times."
     )
@@ -162,7 +169,9 @@ def main(argv: list[str] | None = None) -> None:
                 wall[r["run"]] = r["wall_seconds"]
                 if r.get("label"):  # a sweep's label tells its settings apart
                     labels[r["run"]] = r["label"]
-    runs = [(f, r) for f, r in list_runs(args.runs_dir) if r.status == "finished"]
+    runs = [(f, r) for d in args.runs_dir for f, r in list_runs(d) if r.status == "finished"]
+    if args.env is not None:
+        runs = [(f, r) for f, r in runs if r.env == args.env]
     if args.only_listed:
         runs = [(f, r) for f, r in runs if r.id in wall]
     evaluated = [(r, evaluations(f, r, args.episodes, args.seed)) for f, r in runs]

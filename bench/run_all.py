@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     zoo += ["--iterations", "1", "--reps", "1"] if quick else ["--iterations", "20"]
     bench_throughput.main(zoo + to("throughput_zoo.json"))
     print("\n== one iteration, per engine: stepping, rollout, update ==")
-    small = ["--num-steps", "256", "--reps", "1"]
+    small = ["--num-steps", "256", "--reps", "1", "--ceiling-seconds", "1"]
     bench_iteration.main((small if quick else []) + to("iteration.json"))
     print("\n== the end of a PPO_CCS run: replays, serial and in worker processes ==")
     small = ["--policies", "4", "--episodes", "1", "--reps", "1"]

@@ -205,3 +205,24 @@ def test_labels_without_env_take_the_env_every_name_has(runs):
     assert data["env"] == "toy" and [c["label"] for c in data["columns"]] == ["PPO (R1)", "PPO_CCS"]
     only = json.loads(compare("single-objective"))
     assert only["env"] == "toy3"
+
+
+def test_a_sweep_over_several_envs_is_compared_one_env_at_a_time(runs):
+    from v2f_cli.sweep.record import open_or_create, save_record
+    from v2f_cli.sweep.spec import SweepSpec
+
+    root, ccs, _ = runs
+    clone(root, ccs, "20990101-000000-toy3-ppo-ccs-0000", env="toy3")
+    spec = SweepSpec.model_validate(
+        {"name": "two-envs", "envs": ["toy", "toy3"], "methods": [{"algo": "ppo-ccs"}]}
+    )
+    record = open_or_create(root, spec)
+    for trial, run in zip(record.trials, [ccs, "20990101-000000-toy3-ppo-ccs-0000"], strict=True):
+        trial.status, trial.run = "finished", run
+    save_record(root, record)
+    mixed = runner.invoke(app, ["compare", "--sweep", record.id])
+    assert "runs from different envs" in one_error_line(mixed) and "--env" in mixed.output
+    data = json.loads(compare("--sweep", record.id, "--env", "toy"))
+    assert data["env"] == "toy" and [r["run"] for c in data["columns"] for r in c["runs"]] == [ccs]
+    missing = runner.invoke(app, ["compare", "--sweep", record.id, "--env", "reacher"])
+    assert "no finished trial on reacher (it has toy, toy3)" in one_error_line(missing)

@@ -46,7 +46,10 @@ def compare(
         str | None,
         typer.Option(
             "--sweep",
-            help="Every finished run of this sweep (see 'v2f sweep list'), pooled by label.",
+            help=(
+                "Every finished run of this sweep (see 'v2f sweep list'), pooled by label; "
+                "with --env, only that env's."
+            ),
             show_default=False,
         ),
     ] = None,
@@ -65,10 +68,16 @@ def compare(
         from v2f_cli.sweep.record import find_sweep
 
         swept = find_sweep(root, sweep)
-        finished = [t.run for t in swept.trials if t.status == "finished" and t.run]
-        if not finished:
+        trials = [t for t in swept.trials if t.status == "finished" and t.run]
+        if not trials:
             raise UserError(f"sweep {swept.id} has no finished trial yet")
-        refs += finished
+        if env is not None:  # a sweep over several envs is compared one env at a time
+            on_env = [t for t in trials if t.env == env]
+            if not on_env:
+                envs = ", ".join(sorted({t.env for t in trials}))
+                raise UserError(f"sweep {swept.id} has no finished trial on {env} (it has {envs})")
+            trials = on_env
+        refs += [t.run for t in trials if t.run]
     picked = ct.select_runs(refs, root, env)
     evals = []
     for folder, record in picked:

@@ -124,7 +124,9 @@ def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFol
         raise UserError(f"--env {env} but these runs are on another env: {others}")
     if len(envs) > 1:
         detail = "; ".join(f"{e}: {sum(1 for _, r in picked if r.env == e)} runs" for e in envs)
-        raise UserError(f"runs from different envs ({detail}); compare runs of one env")
+        raise UserError(
+            f"runs from different envs ({detail}); compare runs of one env, e.g. with --env"
+        )
     return picked
 
 
