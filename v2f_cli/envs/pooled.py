@@ -118,9 +118,6 @@ class RawPool:
     def reset(self, ids: np.ndarray) -> None:
         self.pool._reset(np.asarray(ids, np.int32))
 
-    def close(self) -> None:
-        self.pool = None  # EnvPool's threads end with the pool
-
     def recv(self) -> Batch:
         state = self.pool._recv()
         info = [np.asarray(state[i], np.float64) for i in self._info]
@@ -131,6 +128,9 @@ class RawPool:
             terminated=np.asarray(state[self._done] & ~state[self._trunc], bool),
             components=np.stack(info, 1) if info else np.zeros((len(state[self._reward]), 0)),
         )
+
+    def close(self) -> None:
+        self.pool = None  # EnvPool's threads end with the pool
 
 
 def _thread_ids() -> set[int]:

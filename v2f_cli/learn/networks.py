@@ -25,6 +25,7 @@ from typing import Literal
 import torch
 from torch import nn
 from torch.distributions import Normal
+from torch.nn import functional as F
 
 HIDDEN_GAIN = math.sqrt(2.0)
 POLICY_HEAD_GAIN = 0.01
@@ -97,8 +98,8 @@ class GaussianActor(nn.Module):
         raise NotImplementedError
 
     def mean_function(self) -> Callable[[torch.Tensor], torch.Tensor]:
-        """``action_mean`` for a rollout's many small calls, under ``no_grad`` and with
-        the weights as they are now (see :meth:`ActorCritic.mean_function`)."""
+        """``action_mean`` for a rollout's many small calls, which need no gradients
+        (see :meth:`ActorCritic.mean_function`)."""
         return self.action_mean
 
     def gaussian(self, mean: torch.Tensor) -> Normal:
@@ -198,7 +199,7 @@ class ActorCritic(GaussianActor):
         def mean(obs: torch.Tensor) -> torch.Tensor:
             h = obs
             for k, (w, b) in enumerate(layers):
-                h = torch._C._nn.linear(h, w, b)
+                h = F.linear(h, w, b)
                 if k < last:
                     h = torch.tanh(h)
             return h
