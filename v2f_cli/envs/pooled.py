@@ -76,7 +76,7 @@ class Batch:
 
     env_id: np.ndarray  # (K,) int
     obs: np.ndarray  # (K, ...) as EnvPool gives it
-    reward: np.ndarray  # (K,) the env's scalar reward
+    reward: np.ndarray  # (K,) float64, the env's scalar reward
     terminated: np.ndarray  # (K,) bool
     components: np.ndarray  # (K, I) float64, the preset's info keys in order
 
@@ -120,13 +120,12 @@ class RawPool:
 
     def recv(self) -> Batch:
         state = self.pool._recv()
-        info = [np.asarray(state[i], np.float64) for i in self._info]
         return Batch(
             env_id=np.asarray(state[self._env_id]),
             obs=state[self._obs],
-            reward=state[self._reward],
+            reward=np.asarray(state[self._reward], np.float64),
             terminated=np.asarray(state[self._done] & ~state[self._trunc], bool),
-            components=np.stack(info, 1) if info else np.zeros((len(state[self._reward]), 0)),
+            components=np.stack([np.asarray(state[i], np.float64) for i in self._info], 1),
         )
 
     def close(self) -> None:
@@ -252,9 +251,7 @@ class EnvPoolVectorEnv:
         got = self._pool.recv()
         if not np.array_equal(got.env_id, self._ids):
             raise RuntimeError("EnvPool returned the copies out of order")
-        rewards = got.components
-        scalar = np.asarray(got.reward, np.float64)
-        terminated = got.terminated
+        rewards, scalar, terminated = got.components, got.reward, got.terminated
         # Gymnasium's TimeLimit: truncated at the limit, whether or not it also terminated.
         truncated = self.tracker.truncated(self.time_limit)
         final_obs = self._keep(got.obs).astype(np.float32, copy=True)
@@ -372,9 +369,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         ids = got.env_id
         self.in_flight -= len(ids)
         obs = self._keep(got.obs)
-        rewards = got.components
-        scalar = np.asarray(got.reward, np.float64)
-        terminated = got.terminated
+        rewards, scalar, terminated = got.components, got.reward, got.terminated
         if ids.max() >= self.num_envs:  # a spare's result: drop it
             mine = ids < self.num_envs
             self._spare_busy[ids[~mine] - self.num_envs] = False

@@ -141,21 +141,17 @@ def plan_segments(
     refine = 0
     if refine_share > 0 and total_iterations > 1:
         refine = min(total_iterations - 1, max(1, round(total_iterations * refine_share)))
-    per_phase = [
-        split_evenly(iters, segments_per_phase)
-        for iters in phase_iterations(total_iterations - refine, shares)
-    ]
     segments: list[Segment] = []
+    # Each phase's segments, cut into ``rounds`` consecutive runs (fewer when it has
+    # fewer segments than rounds: it then sits out the last passes).
+    visits = []
+    for iters in phase_iterations(total_iterations - refine, shares):
+        lengths = split_evenly(iters, segments_per_phase)
+        ends = np.cumsum([0, *split_evenly(len(lengths), rounds)])
+        visits.append([lengths[a:b] for a, b in zip(ends[:-1], ends[1:], strict=True)])
     for r in range(rounds):
-        for k, (objective, lengths) in enumerate(zip(order, per_phase, strict=True)):
-            # Visit r takes this phase's r-th share of its segments (none when it has
-            # fewer segments than rounds).
-            dealt = split_evenly(len(lengths), rounds)
-            start = sum(dealt[:r])
-            chunk = lengths[start : start + dealt[r]] if r < len(dealt) else []
-            if not chunk:
-                continue
-            for n in chunk:
+        for k, (objective, runs) in enumerate(zip(order, visits, strict=True)):
+            for n in runs[r] if r < len(runs) else []:
                 segments.append(Segment(r * len(order) + k, objective, len(segments), n))
     if refine:
         segments.append(Segment(rounds * len(order), -1, len(segments), refine, refine=True))
