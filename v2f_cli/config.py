@@ -113,6 +113,18 @@ class TrainConfig(BaseModel):
         ),
     )
     select_episodes: int = Field(5, ge=1, description="Replays per CCS member for selection.")
+    value_by: Literal["training", "eval"] = Field(
+        "training",
+        description=(
+            "PPO_CCS: the value a segment hands to AOLS (and S keeps): the mean return of the "
+            "training episodes that ended in its last iteration (training, the paper's), or "
+            "of deterministic replays of the policy as the segment ends (eval: "
+            "value_episodes episodes on seeds from 20000, what `v2f eval` would measure)."
+        ),
+    )
+    value_episodes: int = Field(
+        5, ge=1, description="Replays per segment end when value_by = eval."
+    )
     hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
     critic: Literal["heads", "separate"] = Field(
         "heads", description="One critic trunk with I heads, or I separate critic networks."

@@ -60,6 +60,8 @@ class PPOCCS:
         label = self.LABELS[cfg.weights]
         if cfg.reuse == "last":  # the paper's one actor: a column of its own in comparisons
             label += " (reuse last)"
+        if cfg.value_by == "eval":  # S holds replayed values: a different front
+            label += " (value eval)"
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
         if cfg.refine_share > 0:

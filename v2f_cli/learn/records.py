@@ -78,6 +78,11 @@ class CcsRecord(Record, AolsSummary):
     weight: list[float]
     measured: list[float]
     measured_raw: list[float]
+    # What measured it: "training" (the episodes of the segment's last iteration) or
+    # "eval" (deterministic replays, value_by = "eval"); training_raw is the former's
+    # mean either way (None: no training episode ended in the segment).
+    measured_by: str = "training"
+    training_raw: list[float] | None = None
     entered: bool
     snapshot: str | None
     # Narrows AolsSummary's members: the label is the learner's policy (pydantic

@@ -141,8 +141,15 @@ def reopen_run(folder: RunFolder) -> Trainer:
     # Records from before the engine setting existed were stepped by the sync engine,
     # and the subproc engine (removed) was bit-identical to sync and read its checkpoints;
     # records from before policy reuse carried the one actor over (reuse = last), and
-    # records from before these settings had no refinement and trained on the CPU.
-    before = {"engine": "sync", "reuse": "last", "refine_share": 0.0, "device": "cpu"}
+    # records from before these settings had no refinement and trained on the CPU, and
+    # records from before segment-end replays gave AOLS the training returns.
+    before = {
+        "engine": "sync",
+        "reuse": "last",
+        "refine_share": 0.0,
+        "device": "cpu",
+        "value_by": "training",
+    }
     config = before | record.config
     if config["engine"] == "subproc":
         config["engine"] = "sync"

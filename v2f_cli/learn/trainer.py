@@ -14,6 +14,7 @@ so a resumed seeded run continues as the uninterrupted one would have.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.device import resolve_device
+from v2f_cli.learn.evaluate import run_episodes
 from v2f_cli.learn.gae import per_objective_gae
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.model_spec import build_network, network_spec
@@ -36,7 +38,7 @@ from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
 from v2f_cli.learn.schedule import Segment
 from v2f_cli.learn.selection import best_member, rank_members
-from v2f_cli.learn.snapshots import Normalizer, cpu_state, save_snapshot
+from v2f_cli.learn.snapshots import Normalizer, Policy, cpu_state, save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.run_record import (
@@ -49,6 +51,10 @@ from v2f_cli.registry.run_record import (
     now_iso,
 )
 from v2f_cli.registry.runs import RunFolder
+
+#: Segment-end replays (``value_by = "eval"``) start at this seed: neither `v2f eval`'s
+#: default (0) nor the selection's (10000), so no reported number reuses their episodes.
+VALUE_SEED = 20_000
 
 #: Scales below this share of the largest one are raised to it (an objective that
 #: never moved in the first rollout would otherwise divide by zero).
@@ -320,17 +326,38 @@ class Trainer:
             return None
         return np.mean(np.asarray(episodes), axis=0)
 
+    def replays_values(self, seg: Segment) -> bool:
+        """The segment's value for AOLS comes from replays (``value_by = "eval"``)."""
+        return self.cfg.value_by == "eval" and method_of(self.cfg.algo).has_ccs and not seg.refine
+
+    def replayed_value(self) -> np.ndarray:
+        """Mean raw returns of ``value_episodes`` deterministic replays of the policy as
+        it is, on seeds from ``VALUE_SEED``: what ``v2f eval`` gives its snapshot there.
+        The training episodes carry the exploration noise, which costs some objectives
+        (control, energy) far more than others, so they can push a member off the hull
+        that its replays keep. A copy plays: the model and statistics are not touched,
+        and neither is any random state the training draws from."""
+        model = copy.deepcopy(self.model).to("cpu").eval()
+        obs_norm = None if self.obs_norm is None else copy.deepcopy(self.obs_norm)
+        if obs_norm is not None:
+            obs_norm.freeze()
+        policy = Policy(model, obs_norm, {"network": self.network})
+        episodes = run_episodes(self.preset, policy, self.cfg.value_episodes, VALUE_SEED)
+        return np.mean([e.returns for e in episodes], axis=0)
+
     def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
-        raw = self.measured_value()
+        training = self.measured_value()
         self.segment_episodes = []
+        raw = self.replayed_value() if self.replays_values(seg) else training
         if raw is None:  # no episode ended in the segment: nothing was measured
             return
         value = raw / self.fixed_scales
         result = self.schedule.end_segment(seg, self.weight, raw, value)
         if result is None:  # the schedule keeps no CCS
             return
+        measured_by = "eval" if self.replays_values(seg) else "training"
         if result.snapshot is not None:  # the value entered S
-            self.save_policy(result.snapshot, raw, value)
+            self.save_policy(result.snapshot, raw, value, measured_by)
             self.policy_source = result.snapshot
         log.write(
             rec.TOPIC_CCS,
@@ -343,12 +370,20 @@ class Trainer:
                 weight=self.weight.tolist(),
                 measured=value.tolist(),
                 measured_raw=raw.tolist(),
+                measured_by=measured_by,
+                training_raw=None if training is None else training.tolist(),
                 entered=result.snapshot is not None,
                 snapshot=result.snapshot,
             ),
         )
 
-    def save_policy(self, name: str, raw: np.ndarray | None, value: np.ndarray | None) -> None:
+    def save_policy(
+        self,
+        name: str,
+        raw: np.ndarray | None,
+        value: np.ndarray | None,
+        measured_by: str = "training",
+    ) -> None:
         meta = {
             "name": name,
             "env": self.preset.name,
@@ -357,6 +392,7 @@ class Trainer:
             "objective_scales": self.fixed_scales.tolist(),
             "measured_raw": None if raw is None else raw.tolist(),
             "measured": None if value is None else value.tolist(),
+            "measured_by": measured_by,
             "hidden": list(self.network["hidden"]),
         }
         save_snapshot(
