@@ -128,13 +128,32 @@ def test_bad_input(runs):
 
 
 @pytest.mark.parametrize(
-    ("selected_by", "said"),
+    ("selected_by", "value_by", "said", "reason"),
     [
-        ("eval", "by deterministic replays of 5 other episodes (from seed 10000)"),
-        ("training", "by the returns its stochastic policy measured during training"),
+        (
+            "eval",
+            "training",
+            "by deterministic replays of 5 other episodes (from seed 10000)",
+            "rank them differently",
+        ),
+        (
+            "training",
+            "training",
+            "by the returns its stochastic policy measured during training",
+            "with deterministic actions",
+        ),
+        (
+            "training",
+            "eval",
+            "by the values S holds (select_by = training), which are replays on other "
+            "episodes (value_by = eval, from seed 20000)",
+            "rank them differently",
+        ),
     ],
 )
-def test_a_better_alternative_note_says_how_the_run_selected(runs, selected_by, said):
+def test_a_better_alternative_note_says_how_the_run_selected(
+    runs, selected_by, value_by, said, reason
+):
     root, ccs, _ = runs
     first = explain_json(ccs, "--episodes", "2")
     means = {e["policy"]: e["mean"] for e in first["evaluations"]}
@@ -142,14 +161,16 @@ def test_a_better_alternative_note_says_how_the_run_selected(runs, selected_by, 
     path = root / ccs / "run.json"
     record = json.loads(path.read_text())
     record["summary"] |= {"selected": worst, "selected_by": selected_by}
+    record["config"]["value_by"] = value_by
     path.write_text(json.dumps(record))
     data = explain_json(ccs, "--episodes", "2")
     (note,) = [n for n in data["notes"] if "scores higher" in n or "score higher" in n]
     assert note.startswith(f"The run selected {worst} {said}")
-    reason = "rank them differently" if selected_by == "eval" else "with deterministic actions"
     assert reason in note
-    other = "training" if selected_by == "eval" else "held-out"
-    assert other not in note
+    if selected_by == "eval":
+        assert "training" not in note
+    if value_by == "training":
+        assert "held-out" not in note and "value_by" not in note
 
 
 def test_no_alternative_names_the_count_cap_on_a_real_run(runs):

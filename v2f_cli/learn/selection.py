@@ -21,6 +21,9 @@ from v2f_cli.registry.run_record import CcsMember, CcsPolicy
 
 #: Episodes used for selection start at this seed; `v2f eval` starts at 0.
 SELECTION_SEED = 10_000
+#: Segment-end replays (``value_by = "eval"``) start at this seed: neither `v2f eval`'s
+#: default nor the selection's, so no reported number reuses the episodes S was built on.
+VALUE_SEED = 20_000
 
 
 def rank_members(

@@ -37,7 +37,7 @@ from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, discounted_retu
 from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
 from v2f_cli.learn.schedule import Segment
-from v2f_cli.learn.selection import best_member, rank_members
+from v2f_cli.learn.selection import VALUE_SEED, best_member, rank_members
 from v2f_cli.learn.snapshots import Normalizer, Policy, cpu_state, save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
@@ -51,10 +51,6 @@ from v2f_cli.registry.run_record import (
     now_iso,
 )
 from v2f_cli.registry.runs import RunFolder
-
-#: Segment-end replays (``value_by = "eval"``) start at this seed: neither `v2f eval`'s
-#: default (0) nor the selection's (10000), so no reported number reuses their episodes.
-VALUE_SEED = 20_000
 
 #: Scales below this share of the largest one are raised to it (an objective that
 #: never moved in the first rollout would otherwise divide by zero).

@@ -83,6 +83,9 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
         "selected": summary.selected,
         "refined": None if summary.refined is None else summary.refined.model_dump(),
         "members": members,
+        # what measured the values in S (run.json's config: older records, training)
+        "value_by": record.config.get("value_by", "training"),
+        "value_episodes": record.config.get("value_episodes"),
         "corner_weights": last.corner_weights,
         "improvements": last.improvements,
         "marginal_weight": last.marginal_weight,
@@ -152,10 +155,19 @@ def members_table(data: dict) -> Table:
             _vec(m["weight"]),
             "-" if m["utility"] is None else f"{m['utility']:.2f}",
         )
+    if data.get("value_by") == "eval":
+        from v2f_cli.learn.selection import VALUE_SEED  # torch: only for such runs
+
+        measured = (
+            f"of {data['value_episodes']} deterministic replays from seed {VALUE_SEED}, "
+            "value_by = eval"
+        )
+    else:
+        measured = "of the training episodes of its last iteration"
     table.caption = (
-        "raw values measured at the segment's end (mean undiscounted returns); utility: "
-        "what the run ranked by (held-out deterministic replays, or these values) under "
-        f"the preference {_vec(data['preference'] or [], 2)}"
+        f"raw values measured at the segment's end (mean undiscounted returns {measured}); "
+        "utility: what the run ranked by (held-out deterministic replays, or these values) "
+        f"under the preference {_vec(data['preference'] or [], 2)}"
     )
     return table
 

@@ -26,7 +26,7 @@ from v2f_cli.explain.alternatives import ExplainInputError, tolerance
 from v2f_cli.explain.noise import difference_noise
 from v2f_cli.explain.templates import explain
 from v2f_cli.learn.methods import method_of
-from v2f_cli.learn.selection import SELECTION_SEED
+from v2f_cli.learn.selection import SELECTION_SEED, VALUE_SEED
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.report.eval_table import behaviour_of
@@ -86,6 +86,12 @@ def selection_note(
             f"The run selected {chosen} by deterministic replays of {n} other episodes (from "
             f"seed {SELECTION_SEED}){utilities}; {here}: the two sets of episodes rank them "
             "differently."
+        )
+    if by == "training" and record.config.get("value_by") == "eval":
+        return (
+            f"The run selected {chosen} by the values S holds (select_by = training), which "
+            f"are replays on other episodes (value_by = eval, from seed {VALUE_SEED}); "
+            f"{here}: the two sets of episodes rank them differently."
         )
     if by == "training":
         return (
