@@ -122,6 +122,22 @@ def test_the_shipped_paper_config_is_one_option_away(tmp_path, monkeypatch):
         load_config_file(Path("no-such-config"))
 
 
+def test_the_shipped_short_rollouts_config_is_the_measured_shape(tmp_path, monkeypatch):
+    from v2f_cli.config import load_config_file
+
+    monkeypatch.chdir(tmp_path)
+    cfg = build_config(load_config_file(Path("short-rollouts")) | {"env": "ant", "algo": "ppo"})
+    default = TrainConfig()
+    # 4096 samples per update in minibatches of 512: the default's minibatch size and
+    # optimiser steps per 1M env steps, with 4x the updates
+    assert (cfg.batch_size, cfg.batch_size // cfg.ppo.num_minibatches) == (4096, 512)
+    assert cfg.batch_size // cfg.ppo.num_minibatches == (
+        default.batch_size // default.ppo.num_minibatches
+    )
+    assert default.batch_size == 4 * cfg.batch_size
+    assert cfg.ppo.epochs == default.ppo.epochs
+
+
 def test_the_shipped_zoo_refine_config_is_the_measured_setup(tmp_path, monkeypatch):
     from v2f_cli.config import load_config_file
 

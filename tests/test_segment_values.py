@@ -61,7 +61,7 @@ def test_training_values_stay_the_default(tmp_path):
     assert records and all(r["measured_by"] == "training" for r in records)
     assert all(r["measured_raw"] == r["training_raw"] for r in records)
     caption = str(members_table(ccs_run_data(folder, folder.load())).caption)
-    assert "of the training episodes of its last iteration" in caption
+    assert "of the training episodes that ended in its last iteration" in caption
 
 
 def test_replays_draw_on_no_random_state_of_the_training(tmp_path):

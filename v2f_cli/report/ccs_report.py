@@ -163,7 +163,7 @@ def members_table(data: dict) -> Table:
             "value_by = eval"
         )
     else:
-        measured = "of the training episodes of its last iteration"
+        measured = "of the training episodes that ended in its last iteration"
     table.caption = (
         f"raw values measured at the segment's end (mean undiscounted returns {measured}); "
         "utility: what the run ranked by (held-out deterministic replays, or these values) "
