@@ -344,14 +344,14 @@ class Trainer:
     def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
         training = self.measured_value()
         self.segment_episodes = []
-        raw = self.replayed_value() if self.replays_values(seg) else training
+        measured_by = "eval" if self.replays_values(seg) else "training"
+        raw = self.replayed_value() if measured_by == "eval" else training
         if raw is None:  # no episode ended in the segment: nothing was measured
             return
         value = raw / self.fixed_scales
         result = self.schedule.end_segment(seg, self.weight, raw, value)
         if result is None:  # the schedule keeps no CCS
             return
-        measured_by = "eval" if self.replays_values(seg) else "training"
         if result.snapshot is not None:  # the value entered S
             self.save_policy(result.snapshot, raw, value, measured_by)
             self.policy_source = result.snapshot
