@@ -126,6 +126,13 @@ class TrainConfig(BaseModel):
         5, ge=1, description="Replays per segment end when value_by = eval."
     )
     hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
+    log_std_init: float = Field(
+        0.0,
+        description=(
+            "Initial log standard deviation of the Gaussian actor, every action dimension "
+            "(0: std 1, CleanRL's; lower starts with less exploration noise)."
+        ),
+    )
     critic: Literal["heads", "separate"] = Field(
         "heads", description="One critic trunk with I heads, or I separate critic networks."
     )

@@ -45,8 +45,9 @@ def network_spec(cfg: TrainConfig, obs_dim: int, act_dim: int, n_objectives: int
     }
 
 
-def build_network(spec: dict[str, Any]) -> Network:
-    """A freshly initialised network of ``spec`` (weights are loaded afterwards)."""
+def build_network(spec: dict[str, Any], log_std_init: float = 0.0) -> Network:
+    """A freshly initialised network of ``spec``, its actor's log std at ``log_std_init``
+    (a snapshot's weights, log std included, are loaded afterwards)."""
     if spec.get("kind", "mlp") == "cnn":
         return PixelActorCritic(
             spec["in_channels"],
@@ -55,7 +56,13 @@ def build_network(spec: dict[str, Any]) -> Network:
             spec["n_objectives"],
             spec["hidden"],
             spec.get("activation", "relu"),
+            log_std_init=log_std_init,
         )
     return ActorCritic(
-        spec["obs_dim"], spec["act_dim"], spec["n_objectives"], spec["hidden"], spec["critic"]
+        spec["obs_dim"],
+        spec["act_dim"],
+        spec["n_objectives"],
+        spec["hidden"],
+        spec["critic"],
+        log_std_init=log_std_init,
     )

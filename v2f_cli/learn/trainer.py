@@ -101,7 +101,7 @@ class Trainer:
         act_dim = int(np.prod(self.env.single_action_space.shape))
         self.n = preset.n_objectives
         self.network = network_spec(cfg, obs_dim, act_dim, self.n)
-        self.model = build_network(self.network).to(self.device)
+        self.model = build_network(self.network, cfg.log_std_init).to(self.device)
         self.optimizer = make_optimizer(self.model, cfg.ppo)
         self.obs_norm: Normalizer | None = None
         if cfg.obs == "pixels":  # frames are scaled to [0, 1], not standardised
