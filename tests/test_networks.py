@@ -99,3 +99,22 @@ def test_the_rollouts_mean_function_is_action_mean_to_the_bit(hidden):
     obs = torch.randn(8, 11)
     with torch.no_grad():
         assert torch.equal(model.mean_function()(obs), model.action_mean(obs))
+
+
+@pytest.mark.parametrize("log_std", [0.0, -1.0])
+def test_config_log_std_init_reaches_the_actor_and_its_snapshots(tmp_path, log_std):
+    from learner_helpers import TINY, train
+
+    from v2f_cli.learn.model_spec import build_network, network_spec
+    from v2f_cli.learn.snapshots import load_snapshot
+
+    folder, trainer, _ = train(TINY | {"log_std_init": log_std, "steps": 256}, tmp_path)
+    cfg = trainer.cfg
+    fresh = build_network(network_spec(cfg, 2, 2, 2), cfg.log_std_init)
+    assert torch.equal(fresh.actor_log_std, torch.full((2,), log_std))
+    # Training moved the log std from where it started; the snapshot holds the moved one.
+    trained = trainer.model.actor_log_std.detach()
+    assert not torch.equal(trained, torch.full_like(trained, log_std))
+    assert (trained - log_std).abs().max() < 0.1
+    snapshot = load_snapshot(folder.policies / "final.pt")
+    assert torch.equal(snapshot.model.actor_log_std.detach(), trained)

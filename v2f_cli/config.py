@@ -211,6 +211,17 @@ class TrainConfig(BaseModel):
             "it scores higher on the same replays; 0 turns the refinement off."
         ),
     )
+    warm_share: float = Field(
+        0.0,
+        ge=0,
+        lt=1,
+        description=(
+            "PPO_CCS: share of the budget for a first segment that trains under the "
+            "--prefer weight, before the phases. Its value enters S like any segment's (OLS "
+            "seeded with the user's preference), so with reuse best the phases start from "
+            "it wherever it is the best member; 0 starts with the first phase, as the paper."
+        ),
+    )
     aols_epsilon: float = Field(
         1e-3, ge=0, description="AOLS improvement threshold, in normalised objective units."
     )
@@ -252,8 +263,13 @@ class TrainConfig(BaseModel):
         pixel_settings = self.frame_stack != 1 or self.pixel_hidden
         if self.obs == "state" and (pixel_settings or self.pixel_activation != "relu"):
             raise ValueError("frame_stack and the pixel_ settings are for --obs pixels")
-        if self.algo == "ppo" and self.refine_share > 0:
-            raise ValueError("refine_share is for --algo ppo-ccs; ppo trains one weight already")
+        if self.algo == "ppo" and (self.refine_share > 0 or self.warm_share > 0):
+            raise ValueError(
+                "refine_share and warm_share are for --algo ppo-ccs; ppo trains one weight "
+                "already"
+            )
+        if self.refine_share + self.warm_share >= 1:
+            raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self
 
     @property

@@ -136,6 +136,7 @@ def train(
     engine: Annotated[str | None, setting_option("--engine", "engine")] = None,
     reuse: Annotated[str | None, setting_option("--reuse", "reuse")] = None,
     refine: Annotated[float | None, setting_option("--refine", "refine_share")] = None,
+    warm: Annotated[float | None, setting_option("--warm", "warm_share")] = None,
     value_by: Annotated[str | None, setting_option("--value-by", "value_by")] = None,
     obs: Annotated[str | None, setting_option("--obs", "obs")] = None,
     frame_stack: Annotated[int | None, setting_option("--frame-stack", "frame_stack")] = None,
@@ -170,7 +171,7 @@ def train(
     if resume is not None:
         given: list[object] = [env, algo, objective, weights, steps, envs, num_steps, seed]
         given += [prefer, config]
-        given += [engine, reuse, refine, value_by, obs, frame_stack, device]
+        given += [engine, reuse, refine, warm, value_by, obs, frame_stack, device]
         if any(x is not None for x in given) or print_config:
             raise UserError("--resume takes the run's own settings; give no other options")
     else:
@@ -190,6 +191,7 @@ def train(
             "engine": engine,
             "reuse": reuse,
             "refine_share": refine,
+            "warm_share": warm,
             "value_by": value_by,
             "obs": obs,
             "frame_stack": frame_stack,

@@ -64,6 +64,8 @@ class PPOCCS:
             label += " (value eval)"
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
+        if cfg.warm_share > 0:
+            label += f" (warm {cfg.warm_share:g})"
         if cfg.refine_share > 0:
             label += f" (refine {cfg.refine_share:g})"
         return label
@@ -90,6 +92,7 @@ class PPOCCS:
             cfg.segments_per_phase,
             cfg.refine_share,
             cfg.phase_rounds,
+            cfg.warm_share,
         )
         return AolsSchedule(
             segments,

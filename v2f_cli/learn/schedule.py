@@ -44,6 +44,9 @@ class Segment:
     #: The preference refinement (``refine_share``): the selected member trained under
     #: the --prefer weight; its result is the final policy, never a member of S.
     refine: bool = False
+    #: The warm start (``warm_share``): the first segment, under the --prefer weight;
+    #: its value is offered to S like a phase segment's.
+    warm: bool = False
 
 
 @dataclass(frozen=True)
@@ -126,36 +129,50 @@ def plan_segments(
     segments_per_phase: int,
     refine_share: float = 0.0,
     rounds: int = 1,
+    warm_share: float = 0.0,
 ) -> list[Segment]:
-    """The phases' segments, then the refinement segment (``refine_share`` of the
-    iterations, rounded, at least one when the share is positive; AOLS keeps at least
-    one iteration).
+    """The warm-start segment (``warm_share`` of the iterations), the phases' segments,
+    then the refinement segment (``refine_share``). Each share is rounded and gives at
+    least one iteration when positive; the phases keep at least one.
 
     With ``rounds`` > 1 each objective's segments are dealt over that many passes
     through ``order`` (its first segments in the first pass, and so on), so a region
     is visited again once the other phases have added their members: a corner weight
     that only appears then (between a stander found early and a runner found late)
     can still be trained. The segments and their lengths are those of one round;
-    only their order changes. ``Segment.phase`` is round * len(order) + position.
+    only their order changes. ``Segment.phase`` is round * len(order) + position, plus
+    one after a warm start (phase 0).
     """
-    refine = 0
-    if refine_share > 0 and total_iterations > 1:
-        refine = min(total_iterations - 1, max(1, round(total_iterations * refine_share)))
+    warm = _share_iterations(total_iterations, warm_share, keep=1)
+    refine = _share_iterations(total_iterations, refine_share, keep=1 + warm)
+    first = 1 if warm else 0
     segments: list[Segment] = []
+    if warm:
+        segments.append(Segment(0, -1, 0, warm, warm=True))
     # Each phase's segments, cut into ``rounds`` consecutive runs (fewer when it has
     # fewer segments than rounds: it then sits out the last passes).
     visits = []
-    for iters in phase_iterations(total_iterations - refine, shares):
+    for iters in phase_iterations(total_iterations - warm - refine, shares):
         lengths = split_evenly(iters, segments_per_phase)
         ends = np.cumsum([0, *split_evenly(len(lengths), rounds)])
         visits.append([lengths[a:b] for a, b in zip(ends[:-1], ends[1:], strict=True)])
     for r in range(rounds):
         for k, (objective, runs) in enumerate(zip(order, visits, strict=True)):
             for n in runs[r] if r < len(runs) else []:
-                segments.append(Segment(r * len(order) + k, objective, len(segments), n))
+                phase = first + r * len(order) + k
+                segments.append(Segment(phase, objective, len(segments), n))
     if refine:
-        segments.append(Segment(rounds * len(order), -1, len(segments), refine, refine=True))
+        phase = first + rounds * len(order)
+        segments.append(Segment(phase, -1, len(segments), refine, refine=True))
     return segments
+
+
+def _share_iterations(total: int, share: float, keep: int) -> int:
+    """``share`` of ``total`` iterations, rounded, at least one when the share is
+    positive, and leaving ``keep`` iterations to the rest of the plan."""
+    if share <= 0 or total <= keep:
+        return 0
+    return min(total - keep, max(1, round(total * share)))
 
 
 def refine_weight(preference: np.ndarray, scales: np.ndarray) -> np.ndarray:
@@ -248,15 +265,17 @@ class AolsSchedule:
         self.W = np.eye(self.n)
 
     def describe(self, seg: Segment) -> str:
-        return "refine" if seg.refine else self.names[seg.objective]
+        if seg.refine:
+            return "refine"
+        return "prefer" if seg.warm else self.names[seg.objective]
 
     def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
         """Row W[i] for phase i's objective: AOLS inside R_i (first e_i, then the
-        marginal weight; a converged phase keeps its last weight). The refinement
-        segment trains under the preference instead, and leaves W as it is."""
-        if seg.refine:
+        marginal weight; a converged phase keeps its last weight). The warm-start and
+        refinement segments train under the preference instead, and leave W as it is."""
+        if seg.refine or seg.warm:
             if self.preference is None:
-                raise ValueError("a refinement segment needs the preference weights")
+                raise ValueError("a warm-start or refinement segment needs the preference")
             return refine_weight(self.preference, scales)
         i = seg.objective
         if self.mode == "fixed":

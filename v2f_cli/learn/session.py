@@ -142,13 +142,16 @@ def reopen_run(folder: RunFolder) -> Trainer:
     # and the subproc engine (removed) was bit-identical to sync and read its checkpoints;
     # records from before policy reuse carried the one actor over (reuse = last), and
     # records from before these settings had no refinement and trained on the CPU, and
-    # records from before segment-end replays gave AOLS the training returns.
+    # records from before segment-end replays gave AOLS the training returns, and
+    # records from before these settings started at log std 0 with the first phase.
     before = {
         "engine": "sync",
         "reuse": "last",
         "refine_share": 0.0,
         "device": "cpu",
         "value_by": "training",
+        "log_std_init": 0.0,
+        "warm_share": 0.0,
     }
     config = before | record.config
     if config["engine"] == "subproc":

@@ -308,7 +308,7 @@ class Trainer:
             ),
         )
         W = self.schedule.iorm()
-        if W is not None and not seg.refine:  # the refinement sets no row of W
+        if W is not None and not (seg.refine or seg.warm):  # these set no row of W
             log.write(
                 rec.TOPIC_IORM,
                 rec.IormRecord(step=self.step, phase=seg.phase, row=seg.objective, W=W.tolist()),
