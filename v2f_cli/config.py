@@ -265,8 +265,7 @@ class TrainConfig(BaseModel):
             raise ValueError("frame_stack and the pixel_ settings are for --obs pixels")
         if self.algo == "ppo" and (self.refine_share > 0 or self.warm_share > 0):
             raise ValueError(
-                "refine_share and warm_share are for --algo ppo-ccs; ppo trains one weight "
-                "already"
+                "refine_share and warm_share are for --algo ppo-ccs; ppo trains one weight already"
             )
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")

@@ -1,0 +1,89 @@
+"""The warm start (``warm_share``): its plan by hand, that its segment trains under the
+preference and offers its value to S, and that runs with it stay seeded and
+resumable."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from learner_helpers import TINY, log_without_timing, train
+
+from v2f_cli.config import build_config
+from v2f_cli.errors import UserError
+from v2f_cli.learn import records as rec
+from v2f_cli.learn.schedule import plan_segments
+from v2f_cli.learn.session import StopFlag, reopen_run, run_training
+from v2f_cli.registry.mcap_log import read_log
+
+WARM = TINY | {"warm_share": 0.25}  # 16 iterations: 4 under the preference, 12 for AOLS
+
+
+def test_the_warm_start_is_a_first_segment_of_its_share():
+    segments = plan_segments(16, [0, 1], [1, 1], 2, warm_share=0.25)
+    assert [(s.phase, s.objective, s.iterations, s.warm) for s in segments] == [
+        (0, -1, 4, True),
+        (1, 0, 3, False),
+        (1, 0, 3, False),
+        (2, 1, 3, False),
+        (2, 1, 3, False),
+    ]
+    assert [s.index for s in segments] == list(range(5))
+    # with a refinement too: warm first, refine last, the phases between keep the rest
+    both = plan_segments(16, [0, 1], [1, 1], 2, refine_share=0.25, warm_share=0.25)
+    assert [(s.phase, s.iterations, s.warm, s.refine) for s in both] == [
+        (0, 4, True, False),
+        (1, 2, False, False),
+        (1, 2, False, False),
+        (2, 2, False, False),
+        (2, 2, False, False),
+        (3, 4, False, True),
+    ]
+    # a tiny share still gets an iteration, and the phases always keep one
+    assert plan_segments(16, [0, 1], [1, 1], 2, warm_share=0.01)[0].iterations == 1
+    assert sum(not s.warm for s in plan_segments(4, [0, 1], [1, 1], 2, warm_share=0.99)) == 1
+    assert not any(s.warm for s in plan_segments(16, [0, 1], [1, 1], 2))
+
+
+def test_warm_share_is_for_ppo_ccs_and_leaves_the_phases_a_budget():
+    with pytest.raises(UserError, match="warm_share"):
+        build_config({"env": "toy", "algo": "ppo", "warm_share": 0.5})
+    with pytest.raises(UserError, match="leave the phases"):
+        build_config({"env": "toy", "warm_share": 0.5, "refine_share": 0.5})
+    assert build_config({"env": "toy"}).warm_share == 0.0
+
+
+def test_the_warm_segment_trains_under_the_preference_and_enters_s(tmp_path):
+    folder, _, result = train(WARM, tmp_path)
+    assert result.status == "finished"
+    record = folder.load()
+    assert record.label == "PPO_CCS (warm 0.25)"
+    scales = np.asarray(record.objective_scales)
+    updates = [m.data for m in read_log(folder.log_path, [rec.TOPIC_UPDATE])]
+    warm = [u for u in updates if u["segment"] == 0]
+    assert len(warm) == 4
+    # --prefer env: the plain sum of the raw objectives, on the normalised ones
+    for u in warm:
+        assert np.allclose(u["weight"], scales / scales.sum())
+    # then the first phase begins with its extreme weight, as without a warm start
+    assert next(u["weight"] for u in updates if u["segment"] == 1) == [1.0, 0.0]
+    ccs = [m.data for m in read_log(folder.log_path, [rec.TOPIC_CCS])]
+    assert ccs[0]["segment"] == 0 and ccs[0]["entered"]
+    assert np.allclose(ccs[0]["weight"], scales / scales.sum())
+    # the warm segment sets no row of the IORM: every IORM record is a phase's
+    iorm = [m.data for m in read_log(folder.log_path, [rec.TOPIC_IORM])]
+    assert iorm and all(r["row"] in (0, 1) for r in iorm)
+    assert min(r["step"] for r in iorm) > max(u["step"] for u in warm)
+    assert (folder.policies / "seg000.pt").is_file()  # a member like any other
+
+
+def test_runs_with_a_warm_start_are_seeded_and_resume_exactly(tmp_path):
+    whole, _, _ = train(WARM, tmp_path / "whole")
+    again, _, _ = train(WARM, tmp_path / "again")
+    assert log_without_timing(whole.log_path) == log_without_timing(again.log_path)
+    # stop inside the warm start and where the first phase starts
+    for stop_after in (2, 4):
+        cut, _, result = train(WARM, tmp_path / f"cut{stop_after}", stop_after=stop_after)
+        assert result.status == "interrupted"
+        run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
+        assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
+        assert cut.load().summary == whole.load().summary
