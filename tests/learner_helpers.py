@@ -7,9 +7,14 @@ from v2f_cli.learn.records import TIMING_FIELDS
 from v2f_cli.learn.session import StopFlag, run_training, start_run
 from v2f_cli.registry.mcap_log import read_log
 
+#: The learner as the paper sets it up (no warm start, std 1 at the start): the tests
+#: of one mechanism each (the plan, reuse, replays, resume) compare against it, and
+#: tests/test_warm.py covers the defaults' warm start.
+PAPER_START = {"warm_share": 0.0, "log_std_init": 0.0}
+
 #: A toy setup PPO_CCS solves in ~15 s on one core (measured: max utility loss 0.89
 #: against the closed-form front, whose spread is 20.48).
-TOY_SOLVING = {
+TOY_SOLVING = PAPER_START | {
     "env": "toy",
     "steps": 40960,
     "num_envs": 8,
@@ -18,7 +23,7 @@ TOY_SOLVING = {
     "ppo": {"num_minibatches": 2, "lr": 0.003, "clip": 0.3},
 }
 
-TINY = {
+TINY = PAPER_START | {
     "env": "toy",
     "steps": 2048,
     "num_envs": 4,

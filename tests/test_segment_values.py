@@ -98,7 +98,9 @@ def test_single_objective_ppo_replays_nothing_and_the_label_names_eval_values(
     tmp_path, monkeypatch
 ):
     preset = get_preset("toy")
-    assert method_of("ppo-ccs").label(build_config(EVAL), preset) == "PPO_CCS (value eval)"
+    assert (
+        method_of("ppo-ccs").label(build_config(EVAL), preset) == "PPO_CCS (value eval) (no warm)"
+    )
     ppo = EVAL | {"algo": "ppo", "objective": "target1"}
     assert method_of("ppo").label(build_config(ppo), preset) == "PPO (R1)"
 

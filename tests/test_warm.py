@@ -9,13 +9,17 @@ import pytest
 from learner_helpers import TINY, log_without_timing, train
 
 from v2f_cli.config import build_config
+from v2f_cli.envs.presets import get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
+from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import plan_segments
 from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 from v2f_cli.registry.mcap_log import read_log
 
-WARM = TINY | {"warm_share": 0.25}  # 16 iterations: 4 under the preference, 12 for AOLS
+WARM = TINY | {
+    "warm_share": 0.25
+}  # on the paper start, with a warm start  # 16 iterations: 4 under the preference, 12 for AOLS
 
 
 def test_the_warm_start_is_a_first_segment_of_its_share():
@@ -44,12 +48,21 @@ def test_the_warm_start_is_a_first_segment_of_its_share():
     assert not any(s.warm for s in plan_segments(16, [0, 1], [1, 1], 2))
 
 
-def test_warm_share_is_for_ppo_ccs_and_leaves_the_phases_a_budget():
+def test_warm_share_is_for_ppo_ccs_leaves_the_phases_a_budget_and_is_labelled():
     with pytest.raises(UserError, match="warm_share"):
         build_config({"env": "toy", "algo": "ppo", "warm_share": 0.5})
     with pytest.raises(UserError, match="leave the phases"):
         build_config({"env": "toy", "warm_share": 0.5, "refine_share": 0.5})
-    assert build_config({"env": "toy"}).warm_share == 0.0
+    # a label says when the warm start is not the default's
+    preset = get_preset("toy")
+    label = {
+        share: method_of("ppo-ccs").label(build_config({"env": "toy", "warm_share": share}), preset)
+        for share in (0.5, 0.0, 0.25)
+    }
+    assert label == {0.5: "PPO_CCS", 0.0: "PPO_CCS (no warm)", 0.25: "PPO_CCS (warm 0.25)"}
+    # half the budget by default for PPO_CCS; PPO takes none
+    assert build_config({"env": "toy"}).warm_share == 0.5
+    assert build_config({"env": "toy", "algo": "ppo"}).warm_share == 0.0
 
 
 def test_the_warm_segment_trains_under_the_preference_and_enters_s(tmp_path):

@@ -127,10 +127,11 @@ class TrainConfig(BaseModel):
     )
     hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
     log_std_init: float = Field(
-        0.0,
+        -1.0,
         description=(
-            "Initial log standard deviation of the Gaussian actor, every action dimension "
-            "(0: std 1, CleanRL's; lower starts with less exploration noise)."
+            "Initial log standard deviation of the Gaussian actor, every action dimension: "
+            "-1 (std 0.37), where the noise of std 1 (0, CleanRL's and the paper-setup "
+            "config's) costs Ant more control per step than it survives."
         ),
     )
     critic: Literal["heads", "separate"] = Field(
@@ -212,14 +213,15 @@ class TrainConfig(BaseModel):
         ),
     )
     warm_share: float = Field(
-        0.0,
+        0.5,
         ge=0,
         lt=1,
         description=(
             "PPO_CCS: share of the budget for a first segment that trains under the "
             "--prefer weight, before the phases. Its value enters S like any segment's (OLS "
             "seeded with the user's preference), so with reuse best the phases start from "
-            "it wherever it is the best member; 0 starts with the first phase, as the paper."
+            "it wherever it is the best member; 0 starts with the first phase, as the paper "
+            "does. PPO runs take 0."
         ),
     )
     aols_epsilon: float = Field(
@@ -263,10 +265,14 @@ class TrainConfig(BaseModel):
         pixel_settings = self.frame_stack != 1 or self.pixel_hidden
         if self.obs == "state" and (pixel_settings or self.pixel_activation != "relu"):
             raise ValueError("frame_stack and the pixel_ settings are for --obs pixels")
-        if self.algo == "ppo" and (self.refine_share > 0 or self.warm_share > 0):
-            raise ValueError(
-                "refine_share and warm_share are for --algo ppo-ccs; ppo trains one weight already"
-            )
+        if self.algo == "ppo":
+            given_warm = "warm_share" in self.model_fields_set and self.warm_share > 0
+            if self.refine_share > 0 or given_warm:
+                raise ValueError(
+                    "refine_share and warm_share are for --algo ppo-ccs; ppo trains one "
+                    "weight already"
+                )
+            self.warm_share = 0.0  # the default is PPO_CCS's
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self

@@ -64,8 +64,8 @@ class PPOCCS:
             label += " (value eval)"
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
-        if cfg.warm_share > 0:
-            label += f" (warm {cfg.warm_share:g})"
+        if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"
+            label += f" (warm {cfg.warm_share:g})" if cfg.warm_share > 0 else " (no warm)"
         if cfg.refine_share > 0:
             label += f" (refine {cfg.refine_share:g})"
         return label
@@ -103,6 +103,9 @@ class PPOCCS:
             preference_weights(preset, cfg.prefer),
         )
 
+
+#: The default warm start, which a PPO_CCS label leaves unsaid.
+WARM_DEFAULT = TrainConfig.model_fields["warm_share"].default
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}
 
