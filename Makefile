@@ -32,14 +32,16 @@ bench: install
 	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast,bench]"
 	$(BIN)/python -m bench.run_all
 
-# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 9 min on
+# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 8 min on
 # 2 cores), then the paper's Table I and the explanation of the PPO_CCS run, in ./runs.
+# 512 steps per copy per update: at 400k steps that gives the warm start 49 updates, in
+# which PPO_CCS learns to creep forward; at 1024 (24 updates) its members stood.
 # A tiny version: make run RUN_ENV=toy RUN_BASELINES="target1 target2" RUN_STEPS=2048 \
 #   RUN_NUM_STEPS=64 RUN_ENVS=4
 RUN_ENV ?= ant
 RUN_BASELINES ?= forward survive
 RUN_STEPS ?= 400000
-RUN_NUM_STEPS ?= 1024
+RUN_NUM_STEPS ?= 512
 RUN_ENVS ?= 8
 RUN_TRAIN = --steps $(RUN_STEPS) --num-steps $(RUN_NUM_STEPS) --envs $(RUN_ENVS)
 LATEST_CCS = $(BIN)/v2f runs list --format json | $(BIN)/python -c "import json, sys; \
