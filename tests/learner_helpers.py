@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from v2f_cli.config import build_config
 from v2f_cli.learn.records import TIMING_FIELDS
-from v2f_cli.learn.session import StopFlag, run_training, start_run
+from v2f_cli.learn.session import StopFlag, reopen_run, run_training, start_run
 from v2f_cli.registry.mcap_log import read_log
 
 #: The learner as the paper sets it up (no warm start, std 1 at the start): the tests
@@ -53,3 +53,17 @@ def log_without_timing(path) -> list[tuple[str, dict]]:
         data = {k: v for k, v in m.data.items() if k not in TIMING_FIELDS}
         out.append((m.topic, data))
     return out
+
+
+def assert_seeded_and_resumes(settings: dict, runs_dir, stops) -> None:
+    """Two runs of ``settings`` log the same; a run stopped after each iteration in
+    ``stops`` and resumed logs what the whole run did and ends with its summary."""
+    whole, _, _ = train(settings, runs_dir / "whole")
+    again, _, _ = train(settings, runs_dir / "again")
+    assert log_without_timing(whole.log_path) == log_without_timing(again.log_path)
+    for stop_after in stops:
+        cut, _, result = train(settings, runs_dir / f"cut{stop_after}", stop_after=stop_after)
+        assert result.status == "interrupted"
+        run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
+        assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
+        assert cut.load().summary == whole.load().summary

@@ -9,13 +9,12 @@ import re
 import numpy as np
 import pytest
 import torch
-from learner_helpers import TINY, log_without_timing, train
+from learner_helpers import TINY, assert_seeded_and_resumes, train
 
 from v2f_cli.config import build_config
 from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.schedule import plan_segments, refine_weight
-from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 from v2f_cli.registry.checkpoints import load_checkpoint
 from v2f_cli.registry.mcap_log import read_log
 
@@ -92,16 +91,8 @@ def test_the_refinement_trains_the_selected_member_outside_the_ccs(tmp_path):
 
 
 def test_runs_with_a_refinement_are_seeded_and_resume_exactly(tmp_path):
-    whole, _, _ = train(REFINE, tmp_path / "whole")
-    again, _, _ = train(REFINE, tmp_path / "again")
-    assert log_without_timing(whole.log_path) == log_without_timing(again.log_path)
     # stop where the refinement starts (after iteration 12) and inside it
-    for stop_after in (12, 14):
-        cut, _, result = train(REFINE, tmp_path / f"cut{stop_after}", stop_after=stop_after)
-        assert result.status == "interrupted"
-        run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
-        assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
-        assert cut.load().summary == whole.load().summary
+    assert_seeded_and_resumes(REFINE, tmp_path, stops=(12, 14))
 
 
 def test_explain_ccs_and_compare_name_the_refined_policy(tmp_path):

@@ -5,7 +5,7 @@ seeded and resumable."""
 from __future__ import annotations
 
 import numpy as np
-from learner_helpers import TINY, log_without_timing, train
+from learner_helpers import TINY, assert_seeded_and_resumes, log_without_timing, train
 
 from v2f_cli.config import build_config
 from v2f_cli.envs.presets import get_preset
@@ -13,7 +13,6 @@ from v2f_cli.learn import records as rec
 from v2f_cli.learn.evaluate import run_episodes
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.selection import VALUE_SEED
-from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 from v2f_cli.learn.snapshots import load_snapshot
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.report.ccs_report import ccs_run_data, members_table
@@ -83,15 +82,8 @@ def test_replays_draw_on_no_random_state_of_the_training(tmp_path):
 
 
 def test_runs_with_eval_values_are_seeded_and_resume_exactly(tmp_path):
-    whole, _, _ = train(EVAL, tmp_path / "whole")
-    again, _, _ = train(EVAL, tmp_path / "again")
-    assert log_without_timing(whole.log_path) == log_without_timing(again.log_path)
     # TINY's segments end after iterations 4, 8 and 12: inside one and at an end
-    for stop_after in (3, 4, 9):
-        cut, _, result = train(EVAL, tmp_path / f"cut{stop_after}", stop_after=stop_after)
-        assert result.status == "interrupted"
-        run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
-        assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
+    assert_seeded_and_resumes(EVAL, tmp_path, stops=(3, 4, 9))
 
 
 def test_single_objective_ppo_replays_nothing_and_the_label_names_eval_values(

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from learner_helpers import TINY, log_without_timing, train
+from learner_helpers import TINY, assert_seeded_and_resumes, train
 
 from v2f_cli.config import build_config
 from v2f_cli.envs.presets import get_preset
@@ -14,7 +14,6 @@ from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import plan_segments
-from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 from v2f_cli.registry.mcap_log import read_log
 
 WARM = TINY | {
@@ -90,13 +89,5 @@ def test_the_warm_segment_trains_under_the_preference_and_enters_s(tmp_path):
 
 
 def test_runs_with_a_warm_start_are_seeded_and_resume_exactly(tmp_path):
-    whole, _, _ = train(WARM, tmp_path / "whole")
-    again, _, _ = train(WARM, tmp_path / "again")
-    assert log_without_timing(whole.log_path) == log_without_timing(again.log_path)
     # stop inside the warm start and where the first phase starts
-    for stop_after in (2, 4):
-        cut, _, result = train(WARM, tmp_path / f"cut{stop_after}", stop_after=stop_after)
-        assert result.status == "interrupted"
-        run_training(cut, reopen_run(cut), None, StopFlag(), resumed=True)
-        assert log_without_timing(cut.log_path) == log_without_timing(whole.log_path)
-        assert cut.load().summary == whole.load().summary
+    assert_seeded_and_resumes(WARM, tmp_path, stops=(2, 4))
