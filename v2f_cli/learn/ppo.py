@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import torch
 
 from v2f_cli.config import PPOConfig
+from v2f_cli.learn.flat_adam import FlatAdam
 from v2f_cli.learn.gae import scalarize
 from v2f_cli.learn.model_spec import Network
 from v2f_cli.learn.records import PPOStats
@@ -104,8 +105,9 @@ def _check_finite_params(model: torch.nn.Module) -> None:
 
 
 def make_optimizer(model: Network, cfg: PPOConfig) -> torch.optim.Adam:
-    """Adam over all of the model's parameters with ``cfg.lr`` and ``cfg.adam_eps``."""
-    return torch.optim.Adam(model.parameters(), lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
+    """Adam over all of the model's parameters with ``cfg.lr`` and ``cfg.adam_eps``
+    (torch's foreach Adam, stepped on flat buffers: :mod:`v2f_cli.learn.flat_adam`)."""
+    return FlatAdam(model.parameters(), lr=cfg.lr, eps=cfg.adam_eps)
 
 
 def ppo_update(
