@@ -116,6 +116,11 @@ def test_the_shipped_paper_config_is_one_option_away(tmp_path, monkeypatch):
     cfg = build_config(load_config_file(Path("paper")) | {"env": "ant"})
     assert cfg.reuse == "last" and cfg.reuse != TrainConfig().reuse
     assert (cfg.num_envs, cfg.num_steps, cfg.ppo.clip, cfg.ppo.lr) == (8, 2048, 0.2, 3e-4)
+    assert cfg.ppo.num_minibatches == 32  # the paper's shape, not the default's
+    assert (cfg.num_steps, cfg.ppo.num_minibatches) != (
+        TrainConfig().num_steps,
+        TrainConfig().ppo.num_minibatches,
+    )
     (tmp_path / "paper").write_text('{"seed": 7}')  # a file of that name wins
     assert load_config_file(Path("paper")) == {"seed": 7}
     with pytest.raises(UserError, match="shipped configs: paper"):
@@ -127,15 +132,20 @@ def test_the_shipped_short_rollouts_config_is_the_measured_shape(tmp_path, monke
 
     monkeypatch.chdir(tmp_path)
     cfg = build_config(load_config_file(Path("short-rollouts")) | {"env": "ant", "algo": "ppo"})
+    paper = build_config(load_config_file(Path("paper")) | {"env": "ant", "algo": "ppo"})
     default = TrainConfig()
-    # 4096 samples per update in minibatches of 512: the default's minibatch size and
-    # optimiser steps per 1M env steps, with 4x the updates
+    # 4096 samples per update in minibatches of 512: the paper's minibatch size and
+    # optimiser steps per 1M env steps, with 4x the updates; it is the default shape
     assert (cfg.batch_size, cfg.batch_size // cfg.ppo.num_minibatches) == (4096, 512)
     assert cfg.batch_size // cfg.ppo.num_minibatches == (
-        default.batch_size // default.ppo.num_minibatches
+        paper.batch_size // paper.ppo.num_minibatches
     )
-    assert default.batch_size == 4 * cfg.batch_size
-    assert cfg.ppo.epochs == default.ppo.epochs
+    assert paper.batch_size == 4 * cfg.batch_size
+    assert (cfg.batch_size, cfg.ppo.num_minibatches) == (
+        default.batch_size,
+        default.ppo.num_minibatches,
+    )
+    assert cfg.ppo.epochs == default.ppo.epochs == paper.ppo.epochs
 
 
 def test_the_shipped_zoo_refine_config_is_the_measured_setup(tmp_path, monkeypatch):

@@ -201,5 +201,5 @@ def test_bad_weight_and_config():
     with pytest.raises(pydantic.ValidationError):
         PPOConfig(minibatch=3)
     cfg = PPOConfig()
-    assert (cfg.clip, cfg.lr, cfg.epochs, cfg.num_minibatches) == (0.2, 3e-4, 10, 32)
+    assert (cfg.clip, cfg.lr, cfg.epochs, cfg.num_minibatches) == (0.2, 3e-4, 10, 8)
     assert all(f.description for f in PPOConfig.model_fields.values())

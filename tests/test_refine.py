@@ -12,8 +12,10 @@ import torch
 from learner_helpers import TINY, assert_seeded_and_resumes, train
 
 from v2f_cli.config import build_config
+from v2f_cli.envs.presets import get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
+from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import plan_segments, refine_weight
 from v2f_cli.registry.checkpoints import load_checkpoint
 from v2f_cli.registry.mcap_log import read_log
@@ -51,6 +53,16 @@ def test_refine_share_is_for_ppo_ccs():
         build_config({"env": "toy", "algo": "ppo", "refine_share": 0.5})
     with pytest.raises(UserError, match="refine_share"):
         build_config({"env": "toy", "refine_share": 1.0})
+    # 0.3 by default for PPO_CCS, unsaid in its label; PPO takes none
+    assert build_config({"env": "toy"}).refine_share == 0.3
+    assert build_config({"env": "toy", "algo": "ppo"}).refine_share == 0.0
+    preset = get_preset("toy")
+    ccs = method_of("ppo-ccs")
+    label = {
+        share: ccs.label(build_config({"env": "toy", "refine_share": share}), preset)
+        for share in (0.3, 0.0, 0.25)
+    }
+    assert label == {0.3: "PPO_CCS", 0.0: "PPO_CCS (no refine)", 0.25: "PPO_CCS (refine 0.25)"}
 
 
 def test_the_refinement_trains_the_selected_member_outside_the_ccs(tmp_path):

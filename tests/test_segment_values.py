@@ -91,7 +91,8 @@ def test_single_objective_ppo_replays_nothing_and_the_label_names_eval_values(
 ):
     preset = get_preset("toy")
     assert (
-        method_of("ppo-ccs").label(build_config(EVAL), preset) == "PPO_CCS (value eval) (no warm)"
+        method_of("ppo-ccs").label(build_config(EVAL), preset)
+        == "PPO_CCS (value eval) (no warm) (no refine)"
     )
     ppo = EVAL | {"algo": "ppo", "objective": "target1"}
     assert method_of("ppo").label(build_config(ppo), preset) == "PPO (R1)"

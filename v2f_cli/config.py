@@ -36,9 +36,12 @@ class PPOConfig(BaseModel):
     gae_lambda: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
     epochs: int = Field(10, ge=1, description="Passes over the rollout per update.")
     num_minibatches: int = Field(
-        32,
+        8,
         ge=1,
-        description="Minibatches per epoch; 32 of a 16384-sample rollout are 512 samples each.",
+        description=(
+            "Minibatches per epoch; 8 of the default 4096-sample rollout are 512 samples "
+            "each (the paper's shape: 32 of 16384)."
+        ),
     )
     ent_coef: float = Field(0.0, ge=0, description="Entropy bonus coefficient.")
     vf_coef: float = Field(
@@ -96,7 +99,9 @@ class TrainConfig(BaseModel):
     )
     steps: int = Field(1_000_000, gt=0, description="Total environment steps.")
     num_envs: int = Field(8, gt=0, description="Environment copies stepped together.")
-    num_steps: int = Field(2048, gt=0, description="Steps per copy per PPO iteration.")
+    num_steps: int = Field(
+        512, gt=0, description="Steps per copy per PPO iteration (the paper's: 2048)."
+    )
     seed: int = Field(0, description="Seeds torch, numpy and the environments.")
     prefer: str = Field(
         "env",
@@ -202,14 +207,15 @@ class TrainConfig(BaseModel):
         ),
     )
     refine_share: float = Field(
-        0.0,
+        0.3,
         ge=0,
         lt=1,
         description=(
             "PPO_CCS: share of the budget kept for a last segment that trains the selected "
             "CCS member (chosen as select_by says) under the --prefer weight. The result is "
             "the final policy, reported beside the CCS (not added to it), and selected when "
-            "it scores higher on the same replays; 0 turns the refinement off."
+            "it scores higher on the same replays; 0 turns the refinement off, as the paper "
+            "has it. PPO runs take 0."
         ),
     )
     warm_share: float = Field(
@@ -266,13 +272,17 @@ class TrainConfig(BaseModel):
         if self.obs == "state" and (pixel_settings or self.pixel_activation != "relu"):
             raise ValueError("frame_stack and the pixel_ settings are for --obs pixels")
         if self.algo == "ppo":
-            given_warm = "warm_share" in self.model_fields_set and self.warm_share > 0
-            if self.refine_share > 0 or given_warm:
+            given = [
+                key
+                for key in ("refine_share", "warm_share")
+                if key in self.model_fields_set and getattr(self, key) > 0
+            ]
+            if given:
                 raise ValueError(
                     "refine_share and warm_share are for --algo ppo-ccs; ppo trains one "
                     "weight already"
                 )
-            self.warm_share = 0.0  # the default is PPO_CCS's
+            self.warm_share = self.refine_share = 0.0  # the defaults are PPO_CCS's
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self

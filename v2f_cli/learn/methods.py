@@ -66,8 +66,8 @@ class PPOCCS:
             label += f" (rounds {cfg.phase_rounds})"
         if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"
             label += f" (warm {cfg.warm_share:g})" if cfg.warm_share > 0 else " (no warm)"
-        if cfg.refine_share > 0:
-            label += f" (refine {cfg.refine_share:g})"
+        if cfg.refine_share != REFINE_DEFAULT:  # the paper refines nothing: "no refine"
+            label += f" (refine {cfg.refine_share:g})" if cfg.refine_share > 0 else " (no refine)"
         return label
 
     def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
@@ -104,8 +104,9 @@ class PPOCCS:
         )
 
 
-#: The default warm start, which a PPO_CCS label leaves unsaid.
+#: The default warm start and refinement, which a PPO_CCS label leaves unsaid.
 WARM_DEFAULT = TrainConfig.model_fields["warm_share"].default
+REFINE_DEFAULT = TrainConfig.model_fields["refine_share"].default
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}
 
