@@ -36,8 +36,12 @@ def main(argv: list[str] | None = None) -> None:
     bench_startup.main((["--quick"] if quick else []) + to("startup.json"))
     print("\n== throughput: v2f against Stable-Baselines3 and the raw stepping ceiling ==")
     small = ["--iterations", "1", "--reps", "1", "--num-steps", "256"]
-    shape = ["--iterations", "5", "--sb3-threads", "1"]  # the paper's (default) shape
+    shape = ["--iterations", "5", "--sb3-threads", "1"]  # the paper's shape, 8 x 2048
     bench_throughput.main((small if quick else shape) + to("throughput.json"))
+    print("\n== throughput at the default shape (8 copies x 512 steps, minibatches of 512) ==")
+    default = ["--num-steps", "512", "--sb3-threads", "1"]
+    default += ["--iterations", "1", "--reps", "1"] if quick else ["--iterations", "20"]
+    bench_throughput.main(default + to("throughput_default.json"))
     print("\n== throughput at RL Zoo's shape (1 copy x 2048 steps, minibatches of 64) ==")
     zoo = ["--num-envs", "1", "--num-steps", "2048", "--minibatch-size", "64", "--sb3-threads", "1"]
     zoo += ["--iterations", "1", "--reps", "1"] if quick else ["--iterations", "20"]
