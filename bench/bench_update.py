@@ -1,8 +1,9 @@
-"""One PPO update on a synthetic Ant-sized rollout, at the paper's shape and at RL Zoo's.
+"""One PPO update on a synthetic Ant-sized rollout, at the paper's shape, the default's
+and RL Zoo's.
 
 Times :func:`v2f_cli.learn.ppo.ppo_update` (10 epochs; 32 minibatches of 512 from
-16,384 samples, and 32 of 64 from 2,048) with a 64-64 actor and a 4-headed critic,
-and prints a digest of the parameters it ends with, so that two versions of the
+16,384 samples, 8 of 512 from 4,096, and 32 of 64 from 2,048) with a 64-64 actor and
+a 4-headed critic, and prints a digest of the parameters it ends with, so that two versions of the
 learner can be compared for speed and for identical numbers. Run as a file, with
 ``PYTHONPATH`` naming the tree whose ``v2f_cli`` to time:
 
@@ -22,7 +23,7 @@ import time
 from pathlib import Path
 
 RESULTS = Path(__file__).parent / "results" / "update.json"
-SHAPES = {"paper": (16384, 32), "zoo": (2048, 32)}
+SHAPES = {"paper": (16384, 32), "default": (4096, 8), "zoo": (2048, 32)}
 
 
 def one_update(samples: int, minibatches: int) -> tuple[float, str]:

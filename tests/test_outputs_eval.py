@@ -87,11 +87,14 @@ def test_replay_is_deterministic_and_changed_snapshot_is_reevaluated(runs):
 def test_eval_all_covers_every_ccs_member(runs):
     root, ccs, _ = runs
     summary = json.loads((root / ccs / "run.json").read_text())["summary"]
+    # the default refinement's policy is offered beside S, and --all evaluates it too
+    assert summary["refined"]["snapshot"] == "final"
+    offered = [m["snapshot"] for m in summary["ccs"]] + ["final"]
     out = eval_json(ccs, "--all", "--episodes", "1")
-    assert [r["policy"] for r in out["results"]] == [m["snapshot"] for m in summary["ccs"]]
+    assert [r["policy"] for r in out["results"]] == offered
     assert sum(r["selected"] for r in out["results"]) == 1
     logged = [m.data["policy"] for m in read_log(root / ccs / "log.mcap", [TOPIC_EVAL])]
-    assert logged == [m["snapshot"] for m in summary["ccs"]]
+    assert logged == offered
 
 
 def test_eval_table_names_the_objectives(runs):

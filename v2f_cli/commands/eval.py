@@ -39,7 +39,10 @@ def evaluate(
     episodes: Episodes = EPISODES,
     seed: Seed = SEED,
     all_members: Annotated[
-        bool, typer.Option("--all", help="Evaluate every CCS member (and the selected policy).")
+        bool,
+        typer.Option(
+            "--all", help="Evaluate every CCS member (and the selected and refined policies)."
+        ),
     ] = False,
     runs_dir: RunsDir = None,
     output_format: TableOrJsonFormat = TableOrJson.table,
