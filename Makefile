@@ -32,7 +32,7 @@ bench: install
 	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast,bench]"
 	$(BIN)/python -m bench.run_all
 
-# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 8 min on
+# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 6 min on
 # 2 cores), then the paper's Table I and the explanation of the PPO_CCS run, in ./runs.
 # The default 512 steps per copy per update (8 minibatches of 512): at 400k steps the
 # warm start gets 49 updates; at 1024 steps per copy (24 updates) its members stood.
