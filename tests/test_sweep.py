@@ -105,9 +105,19 @@ def test_a_trial_with_a_bad_setting_fails_alone(tmp_path):
             assert t["status"] == "failed" and "unknown objective 'nowhere'" in t["error"]
 
 
+def running_with_checkpoint(runs: Path) -> bool:
+    """Whether a trial still running has saved its first checkpoint."""
+    for record in runs.glob("*/run.json"):
+        with contextlib.suppress(OSError, ValueError):  # a record being written
+            running = json.loads(record.read_text()).get("status") == "running"
+            if running and (record.parent / "checkpoints" / "last.pt").exists():
+                return True
+    return False
+
+
 def test_an_interrupted_sweep_run_again_does_not_redo_finished_trials(tmp_path):
     runs = tmp_path / "runs"
-    path = sweep_file(tmp_path, steps=8192)
+    path = sweep_file(tmp_path, steps=16384)
     cmd = [sys.executable, "-m", "v2f_cli", "sweep", str(path), "--runs-dir", str(runs),
            "--max-concurrent", "1", "--num-cpus", "2"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -115,7 +125,11 @@ def test_an_interrupted_sweep_run_again_does_not_redo_finished_trials(tmp_path):
     for line in proc.stdout:
         if re.search(r": finished$", line.strip()):
             break  # one trial is done, the next has started
-    time.sleep(6)  # let the next trial write a checkpoint
+    # Interrupt once the next trial has written a checkpoint: a fixed wait let a fast
+    # machine finish that trial too before the signal came.
+    deadline = time.monotonic() + 120
+    while not running_with_checkpoint(runs) and time.monotonic() < deadline:
+        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
