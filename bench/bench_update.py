@@ -3,8 +3,8 @@ and RL Zoo's.
 
 Times :func:`v2f_cli.learn.ppo.ppo_update` (10 epochs; 32 minibatches of 512 from
 16,384 samples, 8 of 512 from 4,096, and 32 of 64 from 2,048) with a 64-64 actor and
-a 4-headed critic, and prints a digest of the parameters it ends with, so that two versions of the
-learner can be compared for speed and for identical numbers. Run as a file, with
+a 4-headed critic, and prints a digest of the parameters it ends with, so that two
+versions of the learner can be compared for speed and for identical numbers. Run as a file, with
 ``PYTHONPATH`` naming the tree whose ``v2f_cli`` to time:
 
     python bench/bench_update.py                                   # this tree

@@ -55,6 +55,20 @@ def moments(optimizer: torch.optim.Optimizer) -> list[torch.Tensor]:
     return [state[i][k] for i in sorted(state) for k in ("step", "exp_avg", "exp_avg_sq")]
 
 
+def same_moments(a: torch.optim.Optimizer, b: torch.optim.Optimizer) -> bool:
+    return all(torch.equal(x, y) for x, y in zip(moments(a), moments(b), strict=True))
+
+
+def resumed_from(saved_model: dict, saved_opt: dict, make_optimizer) -> ActorCritic:
+    """A fresh model and optimiser loaded from a checkpoint, after two more updates."""
+    model, batch = model_and_batch()
+    model.load_state_dict(saved_model)
+    optimizer = make_optimizer(model)
+    optimizer.load_state_dict(on_disk(saved_opt))
+    updates(model, optimizer, batch, 2, seed=1)
+    return model
+
+
 @pytest.mark.parametrize("critic", ["heads", "separate"])
 def test_same_parameters_and_moments_as_torch_adam(critic: str) -> None:
     reference, batch = model_and_batch(critic)
@@ -63,7 +77,7 @@ def test_same_parameters_and_moments_as_torch_adam(critic: str) -> None:
     updates(reference, ref_opt, batch, 3)
     updates(ours, our_opt, batch, 3)
     assert same_tensors(reference.state_dict(), ours.state_dict())
-    assert all(torch.equal(a, b) for a, b in zip(moments(ref_opt), moments(our_opt), strict=True))
+    assert same_moments(ref_opt, our_opt)
     # The parameters moved: a step that did nothing would also be "identical".
     assert not same_tensors(reference.state_dict(), model_and_batch(critic)[0].state_dict())
 
@@ -81,19 +95,10 @@ def test_state_dict_round_trip_continues_exactly(saved_by: str) -> None:
     updates(first, first_opt, batch, 2)
     saved_model, saved_opt = on_disk(first.state_dict()), on_disk(first_opt.state_dict())
 
-    resumed, _ = model_and_batch()
-    resumed.load_state_dict(saved_model)
-    resumed_opt = flat_adam(resumed)
-    resumed_opt.load_state_dict(on_disk(saved_opt))
-    updates(resumed, resumed_opt, batch, 2, seed=1)
+    resumed = resumed_from(saved_model, saved_opt, flat_adam)
     assert same_tensors(straight.state_dict(), resumed.state_dict())
-
     # And the other way: torch's Adam resumes from FlatAdam's state_dict.
-    back, _ = model_and_batch()
-    back.load_state_dict(saved_model)
-    back_opt = torch_adam(back)
-    back_opt.load_state_dict(on_disk(saved_opt))
-    updates(back, back_opt, batch, 2, seed=1)
+    back = resumed_from(saved_model, saved_opt, torch_adam)
     assert same_tensors(straight.state_dict(), back.state_dict())
 
 
@@ -112,7 +117,7 @@ def test_missing_gradient_falls_back_to_torch_adam() -> None:
                 model[1].bias.grad = None
             opt.step()
     assert same_tensors(models[0].state_dict(), models[1].state_dict())
-    assert all(torch.equal(a, b) for a, b in zip(moments(opts[0]), moments(opts[1]), strict=True))
+    assert same_moments(opts[0], opts[1])
     steps = [float(s["step"]) for s in opts[1].state.values()]
     assert sorted(steps) == [3.0, 4.0, 4.0, 4.0]
 
