@@ -288,3 +288,18 @@ def test_the_benchmark_sweep_files_are_valid():
     for path in files:
         spec = load_spec(path)
         assert spec.trials() and all(t.config().steps == 1_000_000 for t in spec.trials())
+
+
+def test_a_trial_that_crashes_names_its_last_line_and_its_log(tmp_path):
+    """A traceback prints no 'error:' line; the sweep still says what went wrong."""
+    from v2f_cli.sweep.runner import crash_line
+
+    log = tmp_path / "trial.log"
+    traceback = ["Traceback (most recent call last):", '  File "x.py", line 1', ""]
+    traceback[-1] = "NameError: name 'oops' is not defined"
+    log.write_text("\n".join(["run 20261215-000000-toy-ppo-abcd", *traceback, "", ""]))
+    why = "crashed: NameError: name 'oops' is not defined"
+    assert crash_line(log) == f"{why} (the whole output: {log})"
+    assert crash_line(tmp_path / "missing.log") is None
+    log.write_text("\n\n")
+    assert crash_line(log) is None

@@ -120,12 +120,17 @@ class RawPool:
 
     def recv(self) -> Batch:
         state = self.pool._recv()
+        env_id = np.asarray(state[self._env_id])
+        # Column by column into one array: np.stack's checks cost more than the copies.
+        components = np.empty((len(env_id), len(self._info)))
+        for col, key in enumerate(self._info):
+            components[:, col] = state[key]
         return Batch(
-            env_id=np.asarray(state[self._env_id]),
+            env_id=env_id,
             obs=state[self._obs],
             reward=np.asarray(state[self._reward], np.float64),
             terminated=np.asarray(state[self._done] & ~state[self._trunc], bool),
-            components=np.stack([np.asarray(state[i], np.float64) for i in self._info], 1),
+            components=components,
         )
 
     def close(self) -> None:
@@ -175,7 +180,8 @@ class EnvPoolVectorEnv:
             raise ValueError(f"preset {preset.name!r}: envpool.info_keys must match info_keys")
         self._pool = self._make(self._seed)
         space = self._pool.pool.observation_space
-        self._obs_dim = self.spec.obs_dim or int(np.prod(space.shape))
+        self._flat_dim = int(np.prod(space.shape))  # EnvPool's observation, flattened
+        self._obs_dim = self.spec.obs_dim or self._flat_dim
         self.single_observation_space = gym.spaces.Box(
             space.low.reshape(-1)[: self._obs_dim].astype(np.float32),
             space.high.reshape(-1)[: self._obs_dim].astype(np.float32),
@@ -221,8 +227,8 @@ class EnvPoolVectorEnv:
         return RawPool(pool, self.info_keys)
 
     def _keep(self, obs: np.ndarray) -> np.ndarray:
-        flat = int(np.prod(obs.shape[1:]))  # not -1: a batch may hold none of our copies
-        return obs.reshape(obs.shape[0], flat)[:, : self._obs_dim]
+        # Not reshape(-1): a batch may hold none of our copies.
+        return obs.reshape(obs.shape[0], self._flat_dim)[:, : self._obs_dim]
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Start every copy afresh; with a seed, copy i is seeded with seed + i."""
@@ -283,6 +289,11 @@ class EnvPoolVectorEnv:
         self._pool.close()
 
 
+def pipeline_batch(num_envs: int) -> int:
+    """How many copies each of the pipelined engine's batches returns: half of them."""
+    return max(1, num_envs // 2)
+
+
 @dataclass
 class Arrivals:
     """What one EnvPool batch brought back for the learner's copies (spares dropped).
@@ -321,13 +332,19 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
     so its episodes are the ones the sync envpool engine gives it.
     """
 
-    def __init__(self, preset: EnvPreset, num_envs: int, threads: int = 2):
+    def __init__(
+        self, preset: EnvPreset, num_envs: int, threads: int = 2, batch: int | None = None
+    ):
         if num_envs < 2:
             raise ValueError("the pipelined envpool engine needs at least 2 copies")
-        self.batch = num_envs // 2
+        self.batch = pipeline_batch(num_envs) if batch is None else batch
+        if not 1 <= self.batch < num_envs:
+            raise ValueError(f"a batch of {self.batch} copies of {num_envs} leaves none in flight")
         self.spares = np.arange(num_envs, num_envs + self.batch - 1, dtype=np.int32)
         self.in_flight = 0
         self._op = np.zeros(num_envs, np.int8)  # 0 idle, 1 step pending, 2 reset pending
+        self._pending = 0  # learner copies with an operation in flight: (_op != 0).sum()
+        self._resetting = 0  # of them, those with a reset in flight: (_op == 2).sum()
         self._spare_busy = np.zeros(len(self.spares), bool)
         super().__init__(preset, num_envs, threads)
 
@@ -337,24 +354,27 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
     # --- the pipeline --------------------------------------------------------------
 
     def send_steps(self, ids: np.ndarray, actions: np.ndarray) -> None:
-        if (self._op[ids] != 0).any():
+        if self._op[ids].any():
             raise RuntimeError("a copy was sent a step while it still had one in flight")
         self._pool.send(actions, ids)
         self._op[ids] = 1
         self.in_flight += len(ids)
+        self._pending += len(ids)
 
     def send_resets(self, ids: np.ndarray) -> None:
         if len(ids) == 0:
             return
-        if (self._op[ids] != 0).any():
+        if self._op[ids].any():
             raise RuntimeError("a copy was reset while it still had a step in flight")
         self._pool.reset(ids)
         self._op[ids] = 2
         self.in_flight += len(ids)
+        self._pending += len(ids)
+        self._resetting += len(ids)
 
     def busy(self) -> bool:
         """Whether any learner copy has an operation in flight."""
-        return bool(self._op.any())
+        return self._pending > 0
 
     def receive(self) -> Arrivals:
         """Wait for the next batch of finished operations."""
@@ -377,8 +397,10 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
             scalar, terminated = scalar[mine], terminated[mine]
         kind = self._op[ids]
         self._op[ids] = 0
-        reset = kind == 2
-        if reset.any():
+        self._pending -= len(ids)
+        reset = kind == 2 if self._resetting else None
+        if reset is not None and reset.any():
+            self._resetting -= int(reset.sum())
             stepped = ~reset
             r_ids, r_obs = ids[reset], obs[reset]
             ids, obs, rewards = ids[stepped], obs[stepped], rewards[stepped]
@@ -404,6 +426,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
     def _rebuild(self, seed: int) -> None:
         super()._rebuild(seed)
         self._op[:] = 0  # whatever was in flight went with the old pool
+        self._pending = self._resetting = 0
         self._spare_busy[:] = False
         self.in_flight = 0
 

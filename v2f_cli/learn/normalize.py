@@ -8,7 +8,7 @@ policy needs at eval time travels with the checkpoint (STYLE.md).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -98,8 +98,20 @@ class ObsNormalizer:
         x = np.asarray(obs, dtype=np.float64)
         if update:
             self.observe(x[None] if x.shape == self.rms.shape else x)
-        z = (x - self.rms.mean) / np.sqrt(self.rms.var + self.eps)
-        return np.clip(z, -self.clip, self.clip).astype(np.float32)
+        return self.transform()(x)
+
+    def transform(self) -> Callable[[Any], np.ndarray]:
+        """``normalize(obs, update=False)`` with the statistics as they are now, their
+        square root taken once: a rollout whose statistics stay fixed calls it once per
+        arrival on a few rows. The same operations, so the same numbers."""
+        mean, std, clip = self.rms.mean, np.sqrt(self.rms.var + self.eps), self.clip
+
+        def apply(obs: Any) -> np.ndarray:
+            z = (np.asarray(obs, dtype=np.float64) - mean) / std
+            # np.clip's result, without its Python wrapper
+            return np.minimum(np.maximum(z, -clip), clip).astype(np.float32)
+
+        return apply
 
     def observe(self, batch: Any) -> None:
         """Fold a batch (B, *shape) into the statistics, unless frozen."""

@@ -9,6 +9,7 @@ follows never leaks into the targets.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,6 +83,12 @@ class RolloutCollector:
         if self.obs_norm is None:
             return obs.astype(np.float32, copy=False)
         return self.obs_norm.normalize(obs, update=update)
+
+    def _frozen_normalize(self) -> Callable[[np.ndarray], np.ndarray]:
+        """``_normalize(obs, update=False)`` for a rollout whose statistics stay fixed."""
+        if isinstance(self.obs_norm, ObsNormalizer):
+            return self.obs_norm.transform()
+        return lambda obs: self._normalize(obs, update=False)
 
     @torch.no_grad()
     def collect(self, model: Network, scales: np.ndarray | None) -> Rollout:
@@ -192,6 +199,9 @@ class RolloutCollector:
         noise = torch.randn(b.actions.shape).numpy()
         std = model.actor_log_std.detach().exp().cpu().numpy()
         mean_of = model.mean_function()
+        normalize = self._frozen_normalize()
+        low, high = self.low, self.high
+        on_cpu = on.type == "cpu"
         raw = np.zeros((t_steps, n, env.obs_dim))  # what the statistics take in at the end
         latest = self.obs.copy()  # each copy's current observation
         rows = np.zeros(obs_buf.shape[1:], np.float32)
@@ -206,17 +216,19 @@ class RolloutCollector:
             if not len(ids):
                 return
             t = t_of[ids]
-            obs = self._normalize(latest[ids], update=False)
+            seen = latest[ids]
+            obs = normalize(seen)
             # The actor runs on all N rows, each copy in its own row: a matrix product's
             # rounding can depend on how many rows it has, and a copy's action must not
             # depend on which others came back with it.
             rows[ids] = obs
-            mean = mean_of(rows_t.to(on)).cpu().numpy()[ids]
-            action = mean + std * noise[t, ids]
+            means = mean_of(rows_t) if on_cpu else mean_of(rows_t.to(on)).cpu()
+            action = means.numpy()[ids] + std * noise[t, ids]
             obs_buf[t, ids] = obs
             act_buf[t, ids] = action
-            raw[t, ids] = latest[ids]
-            env.send_steps(ids, np.clip(action, self.low, self.high))
+            raw[t, ids] = seen
+            # np.clip's result, without its Python wrapper
+            env.send_steps(ids, np.minimum(np.maximum(action, low), high))
 
         act(np.arange(n))
         while env.busy():
@@ -227,14 +239,16 @@ class RolloutCollector:
                 term_buf[t, ids] = got.terminated
                 ended = got.terminated | got.truncated
                 done_buf[t, ids] = ended
-                if got.truncated.any():
+                # An episode is handed back exactly where a copy's step ended one, so an
+                # empty list spares the checks below on most arrivals.
+                if got.episodes:
                     for k in np.flatnonzero(got.truncated & ~got.terminated):
                         cut_at.append((int(t[k]), int(ids[k])))
                         cut_obs.append(got.obs[k])
-                ends.extend((int(t_of[e.env_index]), e.env_index, e) for e in got.episodes)
+                    ends.extend((int(t_of[e.env_index]), e.env_index, e) for e in got.episodes)
                 t_of[ids] += 1
                 latest[ids] = got.obs
-                if ended.any():
+                if got.episodes:
                     env.send_resets(ids[ended])
                     act(ids[~ended])
                 else:
@@ -252,7 +266,7 @@ class RolloutCollector:
         # can depend on where it sits among the others.
         cuts = sorted(zip(cut_at, cut_obs, strict=True), key=lambda cut: cut[0])
         final = self._normalize(np.stack([o for _, o in cuts]), update=False) if cuts else None
-        last = self._normalize(latest, update=False)
+        last = self._normalize(latest, update=False)  # with the statistics just updated
         self._evaluate_rollout(model, last, [at for at, _ in cuts], final)
         # The lockstep path's order: by the step an episode ended in, then by copy.
         ends.sort(key=lambda end: (end[0], end[1]))

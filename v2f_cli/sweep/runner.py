@@ -65,6 +65,16 @@ def read_trial_log(path: Path, view: TrialView) -> None:
                 view.env_return = sum(float(x) for x in m.group(5).strip("[]").split(","))
 
 
+def crash_line(path: Path) -> str | None:
+    """Why a trial that printed no ``error:`` line failed: the last line of its output
+    (a traceback's exception), and where the rest is."""
+    if not path.is_file():
+        return None
+    lines = [line.strip() for line in path.read_text(errors="replace").splitlines()]
+    last = next((line for line in reversed(lines) if line), None)
+    return None if last is None else f"crashed: {last} (the whole output: {path})"
+
+
 # ---------------------------------------------------------------- the Ray side
 
 
@@ -323,6 +333,8 @@ def run_sweep(
                 t.status = finished_status(rc, run_status(runs_dir, t.run))
                 if t.status == "finished":
                     t.error = None
+                elif t.status == "failed" and not t.error:
+                    t.error = crash_line(trial_log(runs_dir, record.id, t))
                 why = f" ({t.error})" if t.error else ""
                 on_update(list(views.values()), f"{t.key}: {t.status}{why}")
             on_update(list(views.values()), None)
