@@ -14,6 +14,10 @@ For each engine, with the paper's shape (8 copies x 2048 steps, 32 minibatches o
   rollout's share of it is not thrown off by the machine's drift between
   benches (issue 16's target: the rollout at 85% of it).
 
+The rollout's actor is untrained, with ``--log-std`` as its initial log std
+(default: ``v2f train``'s, -1; figures before that option were measured at 0, whose
+noisier actions make the ant flail harder and each MuJoCo step cost more).
+
 It explains the throughput benchmark: an iteration is rollout + GAE + update, and
 on-policy PPO cannot overlap the update with the next rollout. Medians over
 ``--reps``; JSON to bench/results/iteration.json.
@@ -32,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from v2f_cli.config import TrainConfig
+
 RESULTS = Path(__file__).parent / "results" / "iteration.json"
 
 
@@ -42,6 +48,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--num-steps", type=int, default=2048)
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--ceiling-seconds", type=float, default=5.0)
+    p.add_argument(
+        "--log-std",
+        type=float,
+        default=TrainConfig.model_fields["log_std_init"].default,
+        help="The actor's initial log std: how hard the untrained ant flails, which "
+        "changes what a MuJoCo step costs (default: v2f train's, %(default)s).",
+    )
     p.add_argument("--out", type=Path, default=RESULTS)
     return p.parse_args(argv)
 
@@ -84,7 +97,7 @@ def measure(engine: str, args) -> dict:
     env = make_vector_env(preset, args.num_envs, engine)
     obs_dim = env.obs_dim
     act_dim = env.single_action_space.shape[0]
-    model = ActorCritic(obs_dim, act_dim, preset.n_objectives)
+    model = ActorCritic(obs_dim, act_dim, preset.n_objectives, log_std_init=args.log_std)
     collector = RolloutCollector(env, ObsNormalizer(obs_dim), args.num_steps)
     batch_size = args.num_envs * args.num_steps
     cfg = PPOConfig(num_minibatches=max(1, batch_size // 512))
@@ -155,7 +168,12 @@ def main(argv: list[str] | None = None) -> dict:
         )
     record = {
         "benchmark": "iteration breakdown, PPO_CCS on Ant-v5",
-        "settings": {"num_envs": args.num_envs, "num_steps": args.num_steps, "reps": args.reps},
+        "settings": {
+            "num_envs": args.num_envs,
+            "num_steps": args.num_steps,
+            "reps": args.reps,
+            "log_std_init": args.log_std,
+        },
         "engines": results,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -275,7 +275,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     variants = [parse_variant(v) for v in args.variants.split(",") if v]
     variants = [v for v in variants if engine_available(v[1])]
-    if args.num_envs < 2:  # envpool-async steps half the copies while the others wait
+    if args.num_envs < 2:  # envpool-async steps some copies while the actor acts for the others
         variants = [v for v in variants if v[1] != "envpool-async"]
     nproc = os.cpu_count() or 1
     load_start = os.getloadavg()

@@ -82,6 +82,29 @@ def test_same_policy_same_trajectories_as_the_lockstep_engine():
     assert any((r["done"] & ~r["terminated"]).any() for r in piped)  # truncations
 
 
+@pytest.mark.parametrize("batch", [1, 3, 5, 7])
+def test_the_batch_size_changes_no_number(batch):
+    """How many copies a batch returns decides only when Python acts, never what it
+    computes: noise per (step, copy), the statistics of the rollout's start and the
+    actor on all rows make every batch size store the default's numbers."""
+    preset = short_ant(40)
+    runs = []
+    for size in (None, batch):
+        torch.manual_seed(7)
+        norm = ObsNormalizer(27)
+        env = PipelinedEnvPool(preset, 8, 2, batch=size)
+        out, _ = rollouts(env, sharp_policy(0.0), norm, 2)
+        runs.append((out, norm.rms.mean.copy()))
+    assert env.batch == batch
+    assert_same(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def test_a_batch_that_leaves_no_copy_in_flight_is_refused():
+    with pytest.raises(ValueError, match="leaves none in flight"):
+        PipelinedEnvPool(short_ant(40), 4, 2, batch=4)
+
+
 def test_a_seed_fixes_a_noisy_rollout_with_running_statistics():
     """Noise is drawn per (step, copy) and the statistics move only between rollouts,
     so arrival order cannot change a seeded rollout."""

@@ -45,7 +45,7 @@ def resolve_engine(engine: str, preset: EnvPreset, obs: str = "state", num_envs:
             raise UserError(problem)
     if engine == "envpool-async" and num_envs < 2:
         raise UserError(
-            "--engine envpool-async steps half the copies while the other half waits; "
+            "--engine envpool-async steps some copies while the actor acts for the others; "
             "it needs --num-envs 2 or more (or use --engine envpool)"
         )
     return engine

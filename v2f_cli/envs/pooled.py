@@ -289,9 +289,14 @@ class EnvPoolVectorEnv:
         self._pool.close()
 
 
-def pipeline_batch(num_envs: int) -> int:
-    """How many copies each of the pipelined engine's batches returns: half of them."""
-    return max(1, num_envs // 2)
+def pipeline_batch(num_envs: int, threads: int) -> int:
+    """How many copies each of the pipelined engine's batches returns: all but one per
+    EnvPool thread, so that every thread has a copy to step while Python acts for the
+    batch. Fewer, larger batches cost Python less per step: on Ant with 8 copies and 2
+    threads a rollout ran 8,600 steps/s with batches of 6 against 8,266 with 4 (half,
+    the first rule) and 7,384 with 3 (docs/BENCHMARKS.md). The batch size changes no
+    number a rollout stores (tests/test_envs_pipelined.py)."""
+    return max(1, num_envs - max(1, min(threads, num_envs)))
 
 
 @dataclass
@@ -316,14 +321,15 @@ class Arrivals:
 
 
 class PipelinedEnvPool(EnvPoolVectorEnv):
-    """The envpool engine in EnvPool's async mode: Python chooses one half of the
-    copies' actions while the C++ threads step the other half.
+    """The envpool engine in EnvPool's async mode: Python chooses a batch of the
+    copies' actions while the C++ threads step the others.
 
-    Each ``receive`` returns the first ``batch`` (= N // 2) operations to finish,
-    whichever copies they belong to, so copies drift apart in time; the caller
-    keeps each copy's own step count. EnvPool's ``recv`` blocks until ``batch``
-    results are in, so fewer than ``batch`` operations in flight would block for
-    ever (near a rollout's end, when finished copies wait for the next policy).
+    Each ``receive`` returns the first ``batch`` (:func:`pipeline_batch`: N minus one
+    copy per thread) operations to finish, whichever copies they belong to, so
+    copies drift apart in time; the caller keeps each copy's own step count.
+    EnvPool's ``recv`` blocks until ``batch`` results are in, so fewer than
+    ``batch`` operations in flight would block for ever (near a rollout's end, when
+    finished copies wait for the next policy).
     ``batch - 1`` spare copies, outside the learner's, take a cheap reset whenever
     fewer than ``batch`` operations are in flight; their results are dropped
     whenever they come back (one may still be in flight when a rollout ends). At
@@ -337,7 +343,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
     ):
         if num_envs < 2:
             raise ValueError("the pipelined envpool engine needs at least 2 copies")
-        self.batch = pipeline_batch(num_envs) if batch is None else batch
+        self.batch = pipeline_batch(num_envs, threads) if batch is None else batch
         if not 1 <= self.batch < num_envs:
             raise ValueError(f"a batch of {self.batch} copies of {num_envs} leaves none in flight")
         self.spares = np.arange(num_envs, num_envs + self.batch - 1, dtype=np.int32)
