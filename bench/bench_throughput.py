@@ -10,7 +10,10 @@ every contestant alike, each repetition runs:
   ``v2f train`` runs it (run folder, MCAP log, checkpoints, snapshots included);
 * Stable-Baselines3 PPO with the same sizes: DummyVecEnv of 8 Ant-v5 (the preset's
   kwargs), Monitor on each copy, VecNormalize on observations only (v2f normalises
-  observations too), n_steps 2048, batch_size 512, n_epochs 10, net_arch 64-64;
+  observations too), n_steps 2048, batch_size 512, n_epochs 10, net_arch 64-64,
+  and v2f's initial log std (``--log-std``; SB3's own default is 0, v2f's -1, and
+  the less its untrained ant flails the less a MuJoCo step costs: runs before this
+  option gave SB3 its 0 and v2f its -1);
 * the ceiling: ``nproc`` processes (one per core) each stepping its own Ant-v5 with
   random actions as fast as it can; their summed steps/s is what the cores can
   simulate with no learning at all. One process alone is measured too.
@@ -73,8 +76,21 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--no-sb3", action="store_true", help="Skip Stable-Baselines3.")
     p.add_argument("--ceiling-seconds", type=float, default=5.0)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--log-std",
+        type=float,
+        default=None,
+        help="The actor's initial log std, for v2f and SB3 alike (default: v2f train's). "
+        "It sets how hard the untrained ant flails, and so what a MuJoCo step costs: "
+        "8,013 against 6,709 steps/s for v2f's rollout at -1 and at 0.",
+    )
     p.add_argument("--out", type=Path, default=RESULTS)
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.log_std is None:
+        from v2f_cli.config import TrainConfig
+
+        args.log_std = TrainConfig.model_fields["log_std_init"].default
+    return args
 
 
 # ---- v2f ---------------------------------------------------------------------------------
@@ -112,6 +128,7 @@ def run_v2f(args, algo: str, engine: str, threads: int) -> dict:
         # iteration_steps_per_second leaves them out either way.
         "select_by": "training",
         "ppo": {"epochs": args.epochs, "num_minibatches": max(1, batch // args.minibatch_size)},
+        "log_std_init": args.log_std,
     }
     if algo == "ppo":
         settings["objective"] = "env"
@@ -159,7 +176,7 @@ def run_sb3(args, threads: int) -> dict:
         n_steps=args.num_steps,
         batch_size=args.minibatch_size,
         n_epochs=args.epochs,
-        policy_kwargs={"net_arch": {"pi": [64, 64], "vf": [64, 64]}},
+        policy_kwargs={"net_arch": {"pi": [64, 64], "vf": [64, 64]}, "log_std_init": args.log_std},
         seed=args.seed,
         device="cpu",
         verbose=0,
@@ -344,6 +361,7 @@ def main(argv: list[str] | None = None) -> dict:
             "sb3_torch_threads": sb3_threads,
             "sb3_wrappers": "Monitor per copy, DummyVecEnv, VecNormalize(norm_obs, no reward)",
             "ceiling_seconds": args.ceiling_seconds,
+            "log_std_init": args.log_std,
         },
         "machine": info | {"load_average_start": load_start, "load_average_end": os.getloadavg()},
         "summary": {
