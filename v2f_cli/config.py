@@ -206,6 +206,16 @@ class TrainConfig(BaseModel):
             "policy reuse)."
         ),
     )
+    reuse_optimizer: Literal["fresh", "member"] = Field(
+        "fresh",
+        description=(
+            "PPO_CCS with reuse best: the Adam state a segment starts with when it switches "
+            "to a stored member: fresh (a new optimiser) or member (the state the member was "
+            "saved with, its moments estimated along its own updates, so that its training "
+            "goes on as if it had not stopped; snapshots then carry it). The refinement and "
+            "the phases switch alike."
+        ),
+    )
     refine_share: float = Field(
         0.3,
         ge=0,

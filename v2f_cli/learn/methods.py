@@ -60,6 +60,8 @@ class PPOCCS:
         label = self.LABELS[cfg.weights]
         if cfg.reuse == "last":  # the paper's one actor: a column of its own in comparisons
             label += " (reuse last)"
+        if cfg.reuse_optimizer != REUSE_OPTIMIZER_DEFAULT:
+            label += f" (reuse {cfg.reuse_optimizer} Adam)"
         if cfg.value_by == "eval":  # S holds replayed values: a different front
             label += " (value eval)"
         if cfg.phase_rounds > 1:
@@ -107,6 +109,7 @@ class PPOCCS:
 #: The default warm start and refinement, which a PPO_CCS label leaves unsaid.
 WARM_DEFAULT = TrainConfig.model_fields["warm_share"].default
 REFINE_DEFAULT = TrainConfig.model_fields["refine_share"].default
+REUSE_OPTIMIZER_DEFAULT = TrainConfig.model_fields["reuse_optimizer"].default
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}
 

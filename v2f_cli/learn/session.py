@@ -143,7 +143,8 @@ def reopen_run(folder: RunFolder) -> Trainer:
     # records from before policy reuse carried the one actor over (reuse = last), and
     # records from before these settings had no refinement and trained on the CPU, and
     # records from before segment-end replays gave AOLS the training returns, and
-    # records from before these settings started at log std 0 with the first phase.
+    # records from before these settings started at log std 0 with the first phase, and
+    # records from before reuse_optimizer gave a switching segment a fresh Adam.
     before = {
         "engine": "sync",
         "reuse": "last",
@@ -152,6 +153,7 @@ def reopen_run(folder: RunFolder) -> Trainer:
         "value_by": "training",
         "log_std_init": 0.0,
         "warm_share": 0.0,
+        "reuse_optimizer": "fresh",
     }
     config = before | record.config
     if config["engine"] == "subproc":

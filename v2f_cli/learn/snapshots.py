@@ -48,14 +48,23 @@ class Policy:
 
 
 def save_snapshot(
-    path: Path, model: Network, obs_norm: Normalizer | None, meta: dict, network: dict
+    path: Path,
+    model: Network,
+    obs_norm: Normalizer | None,
+    meta: dict,
+    network: dict,
+    optimizer: dict | None = None,
 ) -> None:
     """The weights (on the CPU, wherever they trained), the observation normalisation
-    and ``network``, the spec :func:`~v2f_cli.learn.model_spec.build_network` rebuilds."""
+    and ``network``, the spec :func:`~v2f_cli.learn.model_spec.build_network` rebuilds;
+    with ``optimizer``, the optimiser's state too (``reuse_optimizer = member``)."""
     full = dict(meta)
     full["obs_norm"] = None if obs_norm is None else obs_norm.state_dict()
     full["network"] = network
-    save_checkpoint(path, {"model": cpu_state(model)}, full)
+    tensors: dict = {"model": cpu_state(model)}
+    if optimizer is not None:
+        tensors["optimizer"] = optimizer
+    save_checkpoint(path, tensors, full)
 
 
 def cpu_state(model: Network) -> dict:

@@ -194,8 +194,9 @@ class Trainer:
 
     def continue_from(self, snapshot: str | None) -> None:
         """Policy reuse: go on from a stored CCS member (its actor, critics and observation
-        statistics) instead of the policy as it is. The optimiser starts afresh: Adam's
-        moments were estimated along another policy's updates."""
+        statistics) instead of the policy as it is. The optimiser starts afresh (the
+        moments in it were estimated along another policy's updates), or, with
+        ``reuse_optimizer = member``, from the state the member was saved with."""
         if snapshot is None or snapshot == self.policy_source:
             return  # nothing to switch to, or the model is that member already
         tensors, meta = load_checkpoint(self.folder.policies / f"{snapshot}.pt")
@@ -203,6 +204,9 @@ class Trainer:
         if self.obs_norm is not None:
             self.obs_norm.load_state_dict(meta["obs_norm"])
         self.optimizer = make_optimizer(self.model, self.cfg.ppo)
+        if self.cfg.reuse_optimizer == "member":
+            # onto the parameters' device; a snapshot without it was saved without it
+            self.optimizer.load_state_dict(tensors["optimizer"])
         self.policy_source = snapshot
 
     def refine_start(self) -> str | None:
@@ -391,8 +395,14 @@ class Trainer:
             "measured_by": measured_by,
             "hidden": list(self.network["hidden"]),
         }
+        keep_optimizer = self.cfg.reuse_optimizer == "member"
         save_snapshot(
-            self.folder.policies / f"{name}.pt", self.model, self.obs_norm, meta, self.network
+            self.folder.policies / f"{name}.pt",
+            self.model,
+            self.obs_norm,
+            meta,
+            self.network,
+            self.optimizer.state_dict() if keep_optimizer else None,
         )
         if name not in self.snapshots:
             self.snapshots.append(name)
