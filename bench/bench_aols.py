@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.results_io import write_results
 from v2f_cli.ccs.aols import AOLS
 from v2f_cli.ccs.region import dominance_region
 
@@ -89,8 +90,7 @@ def main(argv: list[str] | None = None) -> dict:
                          "share_of_iteration": share})  # fmt: skip
             print(f"{n_obj:>3} {len(aols.members):>5} {ms:>10.1f} {100 * share:>23.2f}%")
     results = {"iteration_seconds": it_s, "iteration_seconds_source": source, "rows": rows}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    write_results(args.out, results)
     print(f"(one iteration = {it_s:.2f} s, from {source}); wrote {args.out}")
     return results
 

@@ -16,11 +16,12 @@ empty inductor cache in a temporary folder), what a user's first run pays, unles
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 import time
 from pathlib import Path
+
+from bench.results_io import write_results
 
 RESULTS = Path(__file__).parent / "results" / "compile.json"
 STEPS = 320  # one update at both shapes: 10 epochs x 32 minibatches
@@ -86,8 +87,7 @@ def main(argv: list[str] | None = None) -> dict:
             "updates_to_break_even": round(compile_s / saved, 1) if saved > 0 else None,
         }
         print(f"minibatch {minibatch}: {result['shapes'][str(minibatch)]}", flush=True)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(args.out, result)
     return result
 
 

@@ -7,7 +7,10 @@ For each engine, with the paper's shape (8 copies x 2048 steps, 32 minibatches o
   else, the most a rollout through it could reach;
 * ``rollout``: ``RolloutCollector.collect`` (actor sampling, observation
   normalisation, reward scaling, bookkeeping, the batched log-prob and value
-  pass), the real code of an iteration;
+  pass), the real code of an iteration, timed on the second rollout after a
+  reset, which goes on with the first one's episodes as training does;
+  ``rollout_fresh`` is the first, from fresh episodes (at 512 steps per copy it
+  is all early-episode steps, which cost the simulator more);
 * ``update``: ``ppo_update`` on that rollout (engine-independent);
 * ``ceiling``: the throughput bench's raw stepping ceiling (one Gymnasium Ant-v5
   per core, random actions), measured in the same repetition, so that the
@@ -29,13 +32,13 @@ on-policy PPO cannot overlap the update with the next rollout. Medians over
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
 
+from bench.results_io import write_results
 from v2f_cli.config import TrainConfig
 
 RESULTS = Path(__file__).parent / "results" / "iteration.json"
@@ -105,7 +108,13 @@ def measure(engine: str, args) -> dict:
     gen = torch.Generator().manual_seed(0)
     weight = torch.full((preset.n_objectives,), 1.0 / preset.n_objectives)
     rng = np.random.default_rng(0)
-    out: dict[str, list[float]] = {"stepping": [], "rollout": [], "gae": [], "update": []}
+    out: dict[str, list[float]] = {
+        "stepping": [],
+        "rollout_fresh": [],
+        "rollout": [],
+        "gae": [],
+        "update": [],
+    }
     ceilings: list[float] = []
     try:
         for _ in range(args.reps):
@@ -113,6 +122,9 @@ def measure(engine: str, args) -> dict:
             out["stepping"].append(time_stepping(env, args.num_steps, rng))
             collector.start(0)
             t0 = time.perf_counter()
+            collector.collect(model, np.ones(preset.n_objectives))
+            out["rollout_fresh"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()  # the next rollout goes on with the same episodes
             roll = collector.collect(model, np.ones(preset.n_objectives))
             out["rollout"].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
@@ -142,6 +154,9 @@ def measure(engine: str, args) -> dict:
         "ceiling_steps_per_second": ceilings,
         "rollout_vs_ceiling": statistics.median(shares),
         "rollout_vs_ceiling_per_rep": shares,
+        "fresh_rollout_vs_ceiling": statistics.median(
+            batch_size / r / c for r, c in zip(out["rollout_fresh"], ceilings, strict=True)
+        ),
         "stepping_steps_per_second": batch_size / med["stepping"],
         "rollout_steps_per_second": batch_size / med["rollout"],
         "iteration_seconds": iteration,
@@ -164,7 +179,8 @@ def main(argv: list[str] | None = None) -> dict:
             f"{s['rollout']:.2f} s ({r['rollout_steps_per_second']:.0f} steps/s) | gae "
             f"{s['gae'] * 1000:.0f} ms | update {s['update']:.2f} s | iteration "
             f"{r['iteration_steps_per_second']:.0f} steps/s | rollout at "
-            f"{r['rollout_vs_ceiling']:.0%} of the ceiling (median of per-rep shares)"
+            f"{r['rollout_vs_ceiling']:.0%} of the ceiling (median of per-rep shares; "
+            f"{r['fresh_rollout_vs_ceiling']:.0%} for the first rollout after a reset)"
         )
     record = {
         "benchmark": "iteration breakdown, PPO_CCS on Ant-v5",
@@ -176,8 +192,7 @@ def main(argv: list[str] | None = None) -> dict:
         },
         "engines": results,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(record, indent=2))
+    write_results(args.out, record)
     print(f"wrote {args.out}")
     return record
 

@@ -23,7 +23,6 @@ median time of ``--repeats`` rounds for each:
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -31,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.bench_aols import iteration_seconds
+from bench.results_io import write_results
 from v2f_cli.learn import records as rec
 from v2f_cli.registry.mcap_log import RunLogWriter
 
@@ -204,8 +204,7 @@ def main(argv: list[str] | None = None) -> dict:
         "bytes_per_1m_steps": current["bytes_per_1m_steps"],
         "variants": variants,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    write_results(args.out, results)
     return results
 
 

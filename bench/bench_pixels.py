@@ -19,7 +19,6 @@ where the user has not set them). ``--device`` picks where the CNN runs.
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import platform
 import statistics
@@ -28,6 +27,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from bench.results_io import write_results
 
 RESULTS = Path(__file__).parent / "results" / "pixels.json"
 
@@ -147,8 +148,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{t['steps_per_second_median']:.1f} env-steps/s, so 1M steps in "
         f"{t['hours_for_1M_steps']:.1f} h"
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(args.out, result)
     print(f"written to {args.out}")
 
 

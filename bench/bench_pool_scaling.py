@@ -21,13 +21,14 @@ bench/results/pool_scaling.json.
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
+
+from bench.results_io import write_results
 
 RESULTS = Path(__file__).parent / "results" / "pool_scaling.json"
 
@@ -148,8 +149,7 @@ def main(argv: list[str] | None = None) -> dict:
         "runs": runs,
         "share_of_ceiling": {name: rate / ceiling for name, rate in medians.items()},
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(record, indent=2))
+    write_results(args.out, record)
     print(f"wrote {args.out}")
     return record
 

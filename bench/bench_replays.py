@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.results_io import write_results
+
 RESULTS = Path(__file__).parent / "results" / "replays.json"
 
 
@@ -82,8 +84,7 @@ def main(argv: list[str] | None = None) -> dict:
         "same_returns": outcomes["serial"] == outcomes["workers"],
         "load_average": os.getloadavg(),
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(args.out, result)
     print(json.dumps({k: v for k, v in result.items() if k != "seconds"}, indent=2))
     return result
 

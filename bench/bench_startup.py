@@ -34,6 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.results_io import write_results
+
 RESULTS = Path(__file__).parent / "results" / "startup.json"
 TARGET_SECONDS = 0.4
 POINTS = [[1, 0], [0, 1], [0.4, 0.4], [0.6, 0.6]]
@@ -176,8 +178,7 @@ def main(argv: list[str] | None = None) -> dict:
         "commands": rows,
         "imports": {name: summary(ts) for name, ts in imports.items()},
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    write_results(args.out, results)
     print(f"wrote {args.out}")
     return results
 

@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.results_io import write_results
+
 ENV = dict(os.environ, RAY_AUTH_MODE="disabled")
 TRIALS = {
     "toy": {"steps": 8192, "settings": {"num_envs": 4, "num_steps": 64}},
@@ -94,8 +96,7 @@ def main(argv: list[str] | None = None) -> None:
             results[env] = row
             print(env, row, flush=True)
     results["machine"] = f"{os.cpu_count()} CPUs"
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    write_results(args.out, results)
     print(json.dumps(results, indent=2))
 
 

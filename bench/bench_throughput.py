@@ -31,7 +31,6 @@ average at start and end is recorded so that a contended run can be recognised.
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import os
 import platform
@@ -42,6 +41,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from bench.results_io import write_results
 
 RESULTS = Path(__file__).parent / "results" / "throughput.json"
 DEFAULT_VARIANTS = "ppo-ccs:envpool:1,ppo:envpool:1,ppo-ccs:envpool-async:1,ppo:envpool-async:1"
@@ -376,8 +377,7 @@ def main(argv: list[str] | None = None) -> dict:
         },
         "raw": {"v2f": v2f, "sb3": sb3, "ceiling": ceiling, "one_process": single},
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=2) + "\n")
+    write_results(args.out, out)
     print(f"fastest v2f variant: {best}  {summary[best]['steps_per_second']:.0f} steps/s")
     for name, s in summary.items():
         extra = f"  v2f/SB3 {s['vs_sb3']:.2f}" if "vs_sb3" in s else ""

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import statistics
 import time
 from pathlib import Path
+
+from bench.results_io import write_results
 
 RESULTS = Path(__file__).parent / "results" / "update.json"
 SHAPES = {"paper": (16384, 32), "default": (4096, 8), "zoo": (2048, 32)}
@@ -74,8 +75,7 @@ def main(argv: list[str] | None = None) -> dict:
             "parameters_sha256": runs[0][1],
         }
         print(f"{name:5s} median {statistics.median(seconds):.3f} s  params {runs[0][1]}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(args.out, result)
     return result
 
 
