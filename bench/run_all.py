@@ -25,7 +25,7 @@ from bench import (
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     quick = "--quick" in argv
-    from bench import bench_iteration, bench_throughput
+    from bench import bench_iteration, bench_pipeline_batch, bench_pool_scaling, bench_throughput
 
     out = Path(tempfile.mkdtemp(prefix="v2f-bench-quick-")) if quick else None
 
@@ -49,6 +49,15 @@ def main(argv: list[str] | None = None) -> None:
     print("\n== one iteration, per engine: stepping, rollout, update ==")
     small = ["--num-steps", "256", "--reps", "1", "--ceiling-seconds", "1"]
     bench_iteration.main((small if quick else []) + to("iteration.json"))
+    default = ["--num-steps", "512"] + (["--reps", "1", "--ceiling-seconds", "1"] if quick else [])
+    bench_iteration.main(default + to("iteration_default.json"))
+    print("\n== EnvPool's own stepping against the ceiling ==")
+    bench_pool_scaling.main(
+        (["--seconds", "0.5", "--reps", "1"] if quick else []) + to("pool_scaling.json")
+    )
+    print("\n== the envpool-async rollout by batch size ==")
+    small = ["--batches", "4,6", "--reps", "1", "--rollouts", "1", "--num-steps", "64"]
+    bench_pipeline_batch.main((small if quick else []) + to("pipeline_batch.json"))
     print("\n== the end of a PPO_CCS run: replays, serial and in worker processes ==")
     small = ["--policies", "4", "--episodes", "1", "--reps", "1"]
     bench_replays.main((small if quick else []) + to("replays.json"))
