@@ -204,8 +204,8 @@ class Trainer:
         if self.obs_norm is not None:
             self.obs_norm.load_state_dict(meta["obs_norm"])
         self.optimizer = make_optimizer(self.model, self.cfg.ppo)
-        if self.cfg.reuse_optimizer == "member":
-            # onto the parameters' device; a snapshot without it was saved without it
+        if self.cfg.reuse_optimizer == "member" and "optimizer" in tensors:
+            # onto the parameters' device (every snapshot of such a run carries it)
             self.optimizer.load_state_dict(tensors["optimizer"])
         self.policy_source = snapshot
 
