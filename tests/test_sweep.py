@@ -280,14 +280,21 @@ def test_sweep_file_mistakes_are_one_line(tmp_path):
         spec_from_flags(["toy"], ["ppo-ccs", "ppo-ccs"], "0", None, None)
 
 
+#: Benchmark sweeps whose budget is not the grid's 1M steps, and why.
+OTHER_BUDGETS = {
+    "grid_ppo_lineage_ant.toml": 819_200,  # PPO at the selected PPO_CCS policy's budget
+}
+
+
 def test_the_benchmark_sweep_files_are_valid():
     from v2f_cli.sweep.spec import load_spec
 
     files = sorted((HERE.parent / "bench" / "sweeps").glob("*.toml"))
-    assert files
+    assert files and set(OTHER_BUDGETS) <= {path.name for path in files}
     for path in files:
         spec = load_spec(path)
-        assert spec.trials() and all(t.config().steps == 1_000_000 for t in spec.trials())
+        steps = OTHER_BUDGETS.get(path.name, 1_000_000)
+        assert spec.trials() and all(t.config().steps == steps for t in spec.trials()), path
 
 
 def test_a_trial_that_crashes_names_its_last_line_and_its_log(tmp_path):
