@@ -49,6 +49,8 @@ DEFAULT_VARIANTS = "ppo-ccs:envpool:1,ppo:envpool:1,ppo-ccs:envpool-async:1,ppo:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    from v2f_cli.config import TrainConfig
+
     p = argparse.ArgumentParser(prog="python -m bench.bench_throughput", description=__doc__)
     p.add_argument("--iterations", type=int, default=3, help="PPO iterations per run.")
     p.add_argument("--reps", type=int, default=3, help="Alternating repetitions.")
@@ -80,18 +82,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--log-std",
         type=float,
-        default=None,
+        default=TrainConfig.model_fields["log_std_init"].default,
         help="The actor's initial log std, for v2f and SB3 alike (default: v2f train's). "
         "It sets how hard the untrained ant flails, and so what a MuJoCo step costs: "
         "8,013 against 6,709 steps/s for v2f's rollout at -1 and at 0.",
     )
     p.add_argument("--out", type=Path, default=RESULTS)
-    args = p.parse_args(argv)
-    if args.log_std is None:
-        from v2f_cli.config import TrainConfig
-
-        args.log_std = TrainConfig.model_fields["log_std_init"].default
-    return args
+    return p.parse_args(argv)
 
 
 # ---- v2f ---------------------------------------------------------------------------------

@@ -293,9 +293,9 @@ def pipeline_batch(num_envs: int, threads: int) -> int:
     """How many copies each of the pipelined engine's batches returns: all but one per
     EnvPool thread, so that every thread has a copy to step while Python acts for the
     batch. Fewer, larger batches cost Python less per step: on Ant with 8 copies and 2
-    threads a rollout ran 8,600 steps/s with batches of 6 against 8,266 with 4 (half,
-    the first rule) and 7,384 with 3 (docs/BENCHMARKS.md). The batch size changes no
-    number a rollout stores (tests/test_envs_pipelined.py)."""
+    threads a rollout ran 8,346 steps/s with batches of 6 against 8,068 with 4 (half,
+    the first rule) and 7,612 with 3 (``python -m bench.bench_pipeline_batch``). The
+    batch size changes no number a rollout stores (tests/test_envs_pipelined.py)."""
     return max(1, num_envs - max(1, min(threads, num_envs)))
 
 
@@ -349,8 +349,8 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         self.spares = np.arange(num_envs, num_envs + self.batch - 1, dtype=np.int32)
         self.in_flight = 0
         self._op = np.zeros(num_envs, np.int8)  # 0 idle, 1 step pending, 2 reset pending
-        self._pending = 0  # learner copies with an operation in flight: (_op != 0).sum()
-        self._resetting = 0  # of them, those with a reset in flight: (_op == 2).sum()
+        # (_op != 0).sum(), kept as a count: busy() is asked at every arrival
+        self._pending = 0
         self._spare_busy = np.zeros(len(self.spares), bool)
         super().__init__(preset, num_envs, threads)
 
@@ -376,7 +376,6 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         self._op[ids] = 2
         self.in_flight += len(ids)
         self._pending += len(ids)
-        self._resetting += len(ids)
 
     def busy(self) -> bool:
         """Whether any learner copy has an operation in flight."""
@@ -404,9 +403,8 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         kind = self._op[ids]
         self._op[ids] = 0
         self._pending -= len(ids)
-        reset = kind == 2 if self._resetting else None
-        if reset is not None and reset.any():
-            self._resetting -= int(reset.sum())
+        reset = kind == 2
+        if reset.any():
             stepped = ~reset
             r_ids, r_obs = ids[reset], obs[reset]
             ids, obs, rewards = ids[stepped], obs[stepped], rewards[stepped]
@@ -432,7 +430,7 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
     def _rebuild(self, seed: int) -> None:
         super()._rebuild(seed)
         self._op[:] = 0  # whatever was in flight went with the old pool
-        self._pending = self._resetting = 0
+        self._pending = 0
         self._spare_busy[:] = False
         self.in_flight = 0
 

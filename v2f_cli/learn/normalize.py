@@ -98,20 +98,14 @@ class ObsNormalizer:
         x = np.asarray(obs, dtype=np.float64)
         if update:
             self.observe(x[None] if x.shape == self.rms.shape else x)
-        return self.transform()(x)
+        return _standardize(x, self.rms.mean, np.sqrt(self.rms.var + self.eps), self.clip)
 
     def transform(self) -> Callable[[Any], np.ndarray]:
         """``normalize(obs, update=False)`` with the statistics as they are now, their
         square root taken once: a rollout whose statistics stay fixed calls it once per
         arrival on a few rows. The same operations, so the same numbers."""
         mean, std, clip = self.rms.mean, np.sqrt(self.rms.var + self.eps), self.clip
-
-        def apply(obs: Any) -> np.ndarray:
-            z = (np.asarray(obs, dtype=np.float64) - mean) / std
-            # np.clip's result, without its Python wrapper
-            return np.minimum(np.maximum(z, -clip), clip).astype(np.float32)
-
-        return apply
+        return lambda obs: _standardize(np.asarray(obs, dtype=np.float64), mean, std, clip)
 
     def observe(self, batch: Any) -> None:
         """Fold a batch (B, *shape) into the statistics, unless frozen."""
@@ -131,6 +125,11 @@ class ObsNormalizer:
         self.clip = float(state["clip"])
         self.eps = float(state["eps"])
         self.frozen = bool(state["frozen"])
+
+
+def _standardize(x: np.ndarray, mean: Any, std: Any, clip: float) -> np.ndarray:
+    # np.clip's result, without its Python wrapper (a rollout calls this per arrival)
+    return np.minimum(np.maximum((x - mean) / std, -clip), clip).astype(np.float32)
 
 
 def discounted_return_std(
