@@ -284,6 +284,27 @@ def test_killed_at_random_moments_and_resumed_it_ends_as_an_uninterrupted_run(tm
     assert messages(cut, topics) == messages(whole, topics)
 
 
+@pytest.mark.parametrize("nth", [5, 16], ids=["mid-run", "last-iteration"])
+def test_killed_just_after_a_checkpoint_the_resumed_log_misses_no_record(tmp_path, nth):
+    """The checkpoint vouches for every record up to its step, so a kill right after it
+    (the 5th, or the last iteration's) must find those records in the log already."""
+    cfg = settings_file(tmp_path, steps=4096)  # 16 iterations, a checkpoint after each
+    whole_runs, cut_runs = tmp_path / "whole", tmp_path / "cut"
+    assert v2f("train", "toy", "--config", str(cfg), "--runs-dir", str(whole_runs)).returncode == 0
+    cmd = [sys.executable, str(HERE / "kill_inject.py"), str(nth)]
+    killed = subprocess.run(
+        [*cmd, *train_command("toy", cfg, cut_runs)[3:]], env=ENV, capture_output=True, timeout=300
+    )
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    cut = only_run(cut_runs)
+    assert load_checkpoint(cut / "checkpoints" / "last.pt")[1]["iteration"] == nth
+    finished = v2f("train", "--resume", str(cut))
+    assert finished.returncode == 0, finished.stderr
+    assert_complete(cut)
+    topics = {"/train/update", TOPIC_IORM, TOPIC_CCS}
+    assert messages(cut, topics) == messages(only_run(whole_runs), topics)
+
+
 def test_four_concurrent_evaluations_lose_no_record(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path)

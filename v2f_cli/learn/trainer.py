@@ -173,9 +173,11 @@ class Trainer:
                     self.segment_index += 1
                     self.segment_iteration = 0
                 last = self.iteration == self.cfg.iterations
+                # The log first: a resume keeps the records up to the checkpoint's step,
+                # so a checkpoint must never be ahead of the records that it vouches for.
+                log.flush()
                 if last or self.iteration % self.cfg.checkpoint_every == 0:
                     self.save_checkpoint()
-                log.flush()
                 if on_progress is not None:
                     on_progress(self.progress(seg, elapsed))
                 if should_stop() and not last:
