@@ -43,6 +43,10 @@ def evaluated_return(folder, snapshot: str, episodes: int, seed: int) -> float |
     return None if cached is None else cached.scalar_mean
 
 
+def shown(value: float | None) -> str:
+    return "not evaluated" if value is None else f"{value:.1f}"
+
+
 def reselect(folder, record, episodes: int, eval_episodes: int, eval_seed: int) -> dict:
     preset = get_preset(record.env)
     preference = np.asarray(record.summary.preference)
@@ -90,8 +94,8 @@ def main(argv: list[str] | None = None) -> None:
         rows.append(row)
         print(
             f"{row['label']} seed {row['seed']}: {row['selected']} "
-            f"({row['selected_env_return']:.1f}) -> {row['reselected']} "
-            f"({row['reselected_env_return']:.1f})",
+            f"({shown(row['selected_env_return'])}) -> {row['reselected']} "
+            f"({shown(row['reselected_env_return'])})",
             flush=True,
         )
     write_results(args.out, {"select_episodes": args.episodes, "runs": rows})
