@@ -133,7 +133,7 @@ def test_bad_input(runs):
         (
             "eval",
             "training",
-            "by deterministic replays of 5 other episodes (from seed 10000)",
+            "by deterministic replays of 10 other episodes (from seed 10000)",
             "rank them differently",
         ),
         (

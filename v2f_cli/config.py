@@ -117,7 +117,14 @@ class TrainConfig(BaseModel):
             "(eval) or by the returns measured during training (training)."
         ),
     )
-    select_episodes: int = Field(5, ge=1, description="Replays per CCS member for selection.")
+    select_episodes: int = Field(
+        10,
+        ge=1,
+        description=(
+            "Replays per CCS member (and the refined policy) for selection; 10, as 5 let a "
+            "refined walker that fell once lose to a member (docs/REPRODUCTION.md)."
+        ),
+    )
     value_by: Literal["training", "eval"] = Field(
         "training",
         description=(
@@ -229,7 +236,7 @@ class TrainConfig(BaseModel):
         ),
     )
     warm_share: float = Field(
-        0.5,
+        0.6,
         ge=0,
         lt=1,
         description=(

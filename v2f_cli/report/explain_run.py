@@ -18,7 +18,6 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
-from v2f_cli.config import TrainConfig
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
@@ -62,11 +61,7 @@ def selection_note(
     here = f"replayed on these {episodes} episodes from seed {seed}, {names} {scores} higher"
     by = record.summary.selected_by
     if by == "eval":
-        n = int(
-            record.config.get(
-                "select_episodes", TrainConfig.model_fields["select_episodes"].default
-            )
-        )
+        n = int(record.config.get("select_episodes", 5))  # recorded since eval selection; 5 then
         recorded = {m.snapshot: m.utility_selection for m in record.summary.ccs}
         if record.summary.refined is not None:
             recorded[record.summary.refined.snapshot] = record.summary.refined.utility_selection
