@@ -1,7 +1,8 @@
 """The end of a PPO_CCS run: replaying every CCS member, serially and in worker processes.
 
-A run on Ant keeps up to 20 members and replays each for ``select_episodes`` (5)
-held-out episodes before it picks one; ``v2f eval --all`` does the same with more
+A run on Ant keeps up to 20 members and replays each for ``select_episodes`` (10 by
+default; 5 when these figures were taken, and ``--episodes``'s default) held-out episodes
+before it picks one; ``v2f eval --all`` does the same with more
 episodes. This bench saves ``--policies`` freshly initialised Ant policies (their
 near-zero actions keep the ant standing, so every episode runs the full 1,000
 steps, the most a replay can cost), replays them with

@@ -283,6 +283,7 @@ def test_sweep_file_mistakes_are_one_line(tmp_path):
 #: Benchmark sweeps whose budget is not the grid's 1M steps, and why.
 OTHER_BUDGETS = {
     "grid_ppo_lineage_ant.toml": 819_200,  # PPO at the selected PPO_CCS policy's budget
+    "grid_make_run_ant.toml": 400_000,  # `make run`'s training on three seeds
 }
 
 
@@ -295,6 +296,11 @@ def test_the_benchmark_sweep_files_are_valid():
         spec = load_spec(path)
         steps = OTHER_BUDGETS.get(path.name, 1_000_000)
         assert spec.trials() and all(t.config().steps == steps for t in spec.trials()), path
+        # a PPO_CCS trial names the settings whose defaults changed since, so a file
+        # reruns the learner it measured whatever today's defaults are
+        for trial in spec.trials():
+            if trial.config().algo == "ppo-ccs":
+                assert {"warm_share", "select_episodes"} <= set(trial.settings), (path, trial)
 
 
 def test_a_trial_that_crashes_names_its_last_line_and_its_log(tmp_path):
