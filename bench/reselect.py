@@ -3,14 +3,22 @@
     python -m bench.reselect --runs-dir runs/std --results runs/std/sweeps/<id>.json \
         --episodes 10 --out bench/results/reselect_ant.json
 
-Training never reads the selection replays, so a run's training is the same whatever
-``select_episodes`` is; only the choice at the end differs. This replays every
-member of S and the refined policy for ``--episodes`` held-out deterministic
-episodes (the selection's seeds, ``SELECTION_SEED`` on: the first ``select_episodes``
-are the run's own), ranks them as training's end does, and reports the policy it
-would select and that policy's env return on the run's cached evaluation (10
-deterministic episodes from seed 0, filled by `v2f compare`), beside the run's own
-choice. Nothing in the run folder changes.
+This replays every member of S and the refined policy for ``--episodes`` held-out
+deterministic episodes (the selection's seeds, ``SELECTION_SEED`` on: the first
+``select_episodes`` are the run's own), ranks them as training's end does, and
+reports the policy it would select and that policy's env return on the run's
+cached evaluation (10 deterministic episodes from seed 0, filled by `v2f compare`),
+beside the run's own choice. Nothing in the run folder changes.
+
+The same replays also pick the member the refinement starts from (``refine_start``),
+so for a refined run the count changes training too: the row says which member S's
+ranking would now put first (``refine_start_now``) against the one the refinement
+did start from; where they differ, a run trained with ``--episodes`` replays would
+have refined another member. Even where they agree, replays that run in the training
+process (few enough, ``learn/replays.py``) move the torch random stream the
+refinement then samples from, and replays in workers do not. So only for a run
+without a refinement is the reselected figure what a run at that count gives; for a
+refined run it is a screen.
 """
 
 from __future__ import annotations
@@ -55,6 +63,9 @@ def reselect(folder, record, episodes: int, eval_episodes: int, eval_seed: int) 
     )
     chosen = best_member(ranked).snapshot
     own = str(record.summary.selected)
+    refined = record.summary.refined
+    members = [m for m in ranked if refined is None or m.snapshot != refined.snapshot]
+    start_now = best_member(members).snapshot if refined is not None and members else None
     return {
         "run": record.id,
         "label": record.label,
@@ -65,6 +76,9 @@ def reselect(folder, record, episodes: int, eval_episodes: int, eval_seed: int) 
         "reselected": chosen,
         "reselected_env_return": evaluated_return(folder, chosen, eval_episodes, eval_seed),
         "utilities": {m.snapshot: m.utility for m in ranked},
+        "refine_start": None if refined is None else refined.start,
+        "refine_start_now": start_now,
+        "same_refine_start": refined is None or start_now == refined.start,
     }
 
 
@@ -95,7 +109,8 @@ def main(argv: list[str] | None = None) -> None:
         print(
             f"{row['label']} seed {row['seed']}: {row['selected']} "
             f"({shown(row['selected_env_return'])}) -> {row['reselected']} "
-            f"({shown(row['reselected_env_return'])})",
+            f"({shown(row['reselected_env_return'])})"
+            + ("" if row["same_refine_start"] else f"; would refine {row['refine_start_now']}"),
             flush=True,
         )
     write_results(args.out, {"select_episodes": args.episodes, "runs": rows})

@@ -157,3 +157,5 @@ def test_the_shipped_zoo_refine_config_is_the_measured_setup(tmp_path, monkeypat
     assert (cfg.num_envs, cfg.num_steps, cfg.batch_size // cfg.ppo.num_minibatches) == (1, 2048, 64)
     assert cfg.refine_share == 0.5 and cfg.reuse == "best"
     assert cfg.refine_share != TrainConfig().refine_share  # not the default
+    # and the rest of what it was measured with, whatever today's defaults are
+    assert (cfg.warm_share, cfg.log_std_init, cfg.select_episodes) == (0.0, 0.0, 5)

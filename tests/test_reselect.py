@@ -1,5 +1,6 @@
 """bench.reselect ranks a finished run's policies as training's end did: with the run's
-own number of selection replays it repeats the run's choice and utilities exactly."""
+own number of selection replays it repeats the run's choice, its utilities and its
+refinement's start exactly."""
 
 from __future__ import annotations
 
@@ -27,6 +28,9 @@ def test_the_runs_own_replays_give_the_runs_own_choice(refined_run):
     recorded[record.summary.refined.snapshot] = record.summary.refined.utility
     assert row["utilities"] == pytest.approx(recorded, rel=1e-9)
     assert row["selected_env_return"] is None  # nothing evaluated it yet
+    # the refinement started from the member these replays rank first among S
+    assert row["refine_start"] == record.summary.refined.start
+    assert row["refine_start_now"] == row["refine_start"] and row["same_refine_start"]
 
 
 def test_it_chooses_among_the_members_and_the_refined_policy(refined_run):

@@ -121,8 +121,10 @@ class TrainConfig(BaseModel):
         10,
         ge=1,
         description=(
-            "Replays per CCS member (and the refined policy) for selection; 10, as 5 let a "
-            "refined walker that fell once lose to a member (docs/REPRODUCTION.md)."
+            "Deterministic replays per CCS member (and the refined policy) that rank them "
+            "for --prefer: for the reported policy, and for the member the refinement "
+            "starts from. 10: with 5, a refined walker that fell in some replays lost to a "
+            "member (docs/REPRODUCTION.md)."
         ),
     )
     value_by: Literal["training", "eval"] = Field(

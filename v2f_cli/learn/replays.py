@@ -1,9 +1,9 @@
 """Replay several stored policies at once: one worker process per core, each playing
 whole policies with :func:`~v2f_cli.learn.evaluate.run_episodes`.
 
-PPO_CCS ends by replaying every CCS member (5 held-out episodes each), and
-``v2f eval --all`` replays every policy of a run; on Ant that is up to 100,000
-steps of one simulator and one small MLP in Python. Threads do not help (the
+PPO_CCS ends by replaying every CCS member (``select_episodes``, 10 held-out episodes
+each), and ``v2f eval --all`` replays every policy of a run; on Ant that is up to
+200,000 steps of one simulator and one small MLP in Python. Threads do not help (the
 Python around each MuJoCo step holds the GIL: 1.1x on 2 cores), so the policies
 are shared among spawned processes. Each one plays exactly what the serial loop
 plays: the same code, the same seeds, a one-row actor call per step (a batched
