@@ -247,6 +247,13 @@ def messages(run: Path, topics: set[str]) -> list[tuple[str, str]]:
     return out
 
 
+def assert_same_training(cut: Path, whole: Path) -> None:
+    """A killed and resumed run is complete and logged the uninterrupted run's training."""
+    assert_complete(cut)
+    topics = {"/train/update", TOPIC_IORM, TOPIC_CCS}
+    assert messages(cut, topics) == messages(whole, topics)
+
+
 KILL_RUNS = {  # 16 iterations each; the sync engine, so resumes are exact
     "toy": {"steps": 4096},
     "ant": {
@@ -281,9 +288,7 @@ def test_killed_at_random_moments_and_resumed_it_ends_as_an_uninterrupted_run(tm
     if json.loads((cut / "run.json").read_text())["status"] != "finished":
         finished = v2f("train", "--resume", str(cut))
         assert finished.returncode == 0, finished.stderr
-    assert_complete(cut)
-    topics = {"/train/update", TOPIC_IORM, TOPIC_CCS}
-    assert messages(cut, topics) == messages(whole, topics)
+    assert_same_training(cut, whole)
 
 
 @pytest.mark.parametrize("nth", [5, 16], ids=["mid-run", "last-iteration"])
@@ -302,9 +307,7 @@ def test_killed_just_after_a_checkpoint_the_resumed_log_misses_no_record(tmp_pat
     assert load_checkpoint(cut / "checkpoints" / "last.pt")[1]["iteration"] == nth
     finished = v2f("train", "--resume", str(cut))
     assert finished.returncode == 0, finished.stderr
-    assert_complete(cut)
-    topics = {"/train/update", TOPIC_IORM, TOPIC_CCS}
-    assert messages(cut, topics) == messages(only_run(whole_runs), topics)
+    assert_same_training(cut, only_run(whole_runs))
 
 
 def test_four_concurrent_evaluations_lose_no_record(tmp_path):

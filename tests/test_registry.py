@@ -130,3 +130,16 @@ def test_runs_show_bad_ref_is_one_line_exit_2(tmp_path):
     result = runner.invoke(app, ["runs", "show", str(tmp_path)])
     assert result.exit_code == 2
     assert result.stderr.strip().count("\n") == 0 and "not a run folder" in result.stderr
+
+
+def test_a_record_without_a_newer_setting_reads_as_it_was_trained():
+    from v2f_cli.config import TrainConfig
+    from v2f_cli.registry.run_record import SETTINGS_BEFORE_RECORDED, RunRecord
+
+    old = RunRecord(id="r", env="toy", algo="ppo-ccs", label="PPO_CCS", config={"seed": 3})
+    assert old.settings["select_episodes"] == 5 and old.settings["value_by"] == "training"
+    assert old.settings["warm_share"] == 0.0 and old.settings["seed"] == 3
+    recorded = old.model_copy(update={"config": {"select_episodes": 10, "warm_share": 0.6}})
+    assert recorded.settings["select_episodes"] == 10 and recorded.settings["warm_share"] == 0.6
+    # every such setting is one TrainConfig still has (a rename would resume wrongly)
+    assert set(SETTINGS_BEFORE_RECORDED) <= set(TrainConfig.model_fields)

@@ -138,24 +138,8 @@ def reopen_run(folder: RunFolder) -> Trainer:
     restart = not folder.last_checkpoint.is_file()
     for leftover in folder.path.rglob(".*.tmp"):  # a killed writer's half file
         remove_quietly(leftover)
-    # Records from before the engine setting existed were stepped by the sync engine,
-    # and the subproc engine (removed) was bit-identical to sync and read its checkpoints;
-    # records from before policy reuse carried the one actor over (reuse = last), and
-    # records from before these settings had no refinement and trained on the CPU, and
-    # records from before segment-end replays gave AOLS the training returns, and
-    # records from before these settings started at log std 0 with the first phase, and
-    # records from before reuse_optimizer gave a switching segment a fresh Adam.
-    before = {
-        "engine": "sync",
-        "reuse": "last",
-        "refine_share": 0.0,
-        "device": "cpu",
-        "value_by": "training",
-        "log_std_init": 0.0,
-        "warm_share": 0.0,
-        "reuse_optimizer": "fresh",
-    }
-    config = before | record.config
+    # The subproc engine (removed) was bit-identical to sync and read its checkpoints.
+    config = record.settings
     if config["engine"] == "subproc":
         config["engine"] = "sync"
     try:

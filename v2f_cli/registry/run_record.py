@@ -102,6 +102,26 @@ class RunSummary(BaseModel):
         return offered
 
 
+#: What a setting was before run.json recorded it: records from before the engine
+#: setting existed were stepped by the sync engine; from before policy reuse they
+#: carried the one actor over (reuse = last); from before these settings they had no
+#: refinement and trained on the CPU; from before segment-end replays AOLS got the
+#: training returns; from before these settings they started at log std 0 with the
+#: first phase; from before reuse_optimizer a switching segment got a fresh Adam; and
+#: the selection replayed 5 episodes per member until its count was recorded.
+SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
+    "engine": "sync",
+    "reuse": "last",
+    "refine_share": 0.0,
+    "device": "cpu",
+    "value_by": "training",
+    "log_std_init": 0.0,
+    "warm_share": 0.0,
+    "reuse_optimizer": "fresh",
+    "select_episodes": 5,
+}
+
+
 class RunRecord(BaseModel):
     """The record of one run, kept in ``runs/<id>/run.json``."""
 
@@ -125,3 +145,9 @@ class RunRecord(BaseModel):
     summary: RunSummary = Field(default_factory=RunSummary)
     pid: int = Field(default_factory=os.getpid)
     host: str = Field(default_factory=socket.gethostname)
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The run's config with every setting it was trained with, also those that
+        run.json did not record yet when it was made (``SETTINGS_BEFORE_RECORDED``)."""
+        return SETTINGS_BEFORE_RECORDED | self.config

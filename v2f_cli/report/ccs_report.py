@@ -83,8 +83,7 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
         "selected": summary.selected,
         "refined": None if summary.refined is None else summary.refined.model_dump(),
         "members": members,
-        # what measured the values in S (run.json's config: older records, training)
-        "value_by": record.config.get("value_by", "training"),
+        "value_by": record.settings["value_by"],  # what measured the values in S
         "value_episodes": record.config.get("value_episodes"),
         "corner_weights": last.corner_weights,
         "improvements": last.improvements,

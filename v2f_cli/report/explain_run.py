@@ -61,7 +61,7 @@ def selection_note(
     here = f"replayed on these {episodes} episodes from seed {seed}, {names} {scores} higher"
     by = record.summary.selected_by
     if by == "eval":
-        n = int(record.config.get("select_episodes", 5))  # recorded since eval selection; 5 then
+        n = int(record.settings["select_episodes"])
         recorded = {m.snapshot: m.utility_selection for m in record.summary.ccs}
         if record.summary.refined is not None:
             recorded[record.summary.refined.snapshot] = record.summary.refined.utility_selection
@@ -82,7 +82,7 @@ def selection_note(
             f"seed {SELECTION_SEED}){utilities}; {here}: the two sets of episodes rank them "
             "differently."
         )
-    if by == "training" and record.config.get("value_by") == "eval":
+    if by == "training" and record.settings["value_by"] == "eval":
         return (
             f"The run selected {chosen} by the values S holds (select_by = training), which "
             f"are replays on other episodes (value_by = eval, from seed {VALUE_SEED}); "
