@@ -93,3 +93,33 @@ def test_selection_ranks_the_same_members_either_way(tmp_path, monkeypatch):
 
 def test_no_policies_start_no_workers():
     assert play_policies(short_ant(), [], 3, 0, workers=2) == []
+
+
+def test_replays_in_this_process_leave_the_torch_stream_where_it_was(tmp_path):
+    # loading a policy builds networks, which draws from torch's global stream; a
+    # training run's action noise draws from it too (learn/rollout.py)
+    paths = snapshots(tmp_path, 2)
+    torch.manual_seed(7)
+    before = torch.get_rng_state()
+    play_policies(short_ant(), paths, 1, 0, workers=1)
+    assert torch.equal(torch.get_rng_state(), before)
+
+
+def test_a_refined_run_trains_the_same_whether_its_replays_ran_here_or_in_workers(
+    tmp_path, monkeypatch
+):
+    # the selection replays at the refinement's start pick its member; where they ran
+    # must not change the rollouts that follow
+    from learner_helpers import TINY, log_without_timing, train
+
+    settings = TINY | {"refine_share": 0.25, "select_episodes": 2}
+    logs, summaries = {}, {}
+    for workers in ("1", "2"):
+        monkeypatch.setenv(WORKERS_ENV, workers)
+        folder, _, _ = train(settings, tmp_path / workers)
+        logs[workers] = log_without_timing(folder.log_path)
+        summary = folder.load().summary
+        assert summary.refined is not None
+        summaries[workers] = summary
+    assert logs["1"] == logs["2"]
+    assert summaries["1"] == summaries["2"]

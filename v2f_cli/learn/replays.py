@@ -24,6 +24,8 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import torch
+
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.envs.vector import time_limit
 from v2f_cli.learn import evaluate
@@ -61,7 +63,12 @@ def _play(
     seed: int,
     each: Callable[[EpisodeResult], None] | None = None,
 ) -> list[EpisodeResult]:
-    return evaluate.run_episodes(preset, load_snapshot(snapshot), episodes, seed, each)
+    # Loading a policy builds its networks, which draws from torch's global stream, and
+    # a training run's action noise draws from that stream too. A replay in this process
+    # must leave it as a worker's does, or the replay count would change the training
+    # that follows (the refinement starts after the members' replays).
+    with torch.random.fork_rng(devices=[]):
+        return evaluate.run_episodes(preset, load_snapshot(snapshot), episodes, seed, each)
 
 
 def play_policies(
