@@ -365,3 +365,32 @@ def test_resume_removes_the_half_files_a_kill_left(tmp_path):
     assert resumed.returncode == 0, resumed.stderr
     assert leftovers(run) == []
     assert_complete(run)
+
+
+def test_the_log_is_on_disk_before_each_checkpoint_and_not_fsynced_between(tmp_path, monkeypatch):
+    """A checkpoint is fsynced; the log must be too, just before it, or an OS crash
+    could leave the disk with a checkpoint ahead of the log. Other iterations only
+    flush: an fsync each iteration would cost a disk wait each."""
+    from learner_helpers import TINY, train
+
+    real_fsync, synced = os.fsync, []
+
+    def recording_fsync(fd: int) -> None:
+        synced.append(Path(os.readlink(f"/proc/self/fd/{fd}")).name)
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", recording_fsync)
+    settings = TINY | {"checkpoint_every": 3}  # 16 iterations
+    folder, _, result = train(settings, tmp_path / "whole")
+    assert result.status == "finished"
+    log = folder.log_path.name
+    saves = [i for i, name in enumerate(synced) if name.startswith(".last.pt.")]
+    assert len(saves) == 16 // 3 + 1  # after iterations 3, 6, ..., 15 and the last
+    assert all(synced[i - 1] == log for i in saves)
+    assert synced.count(log) == len(saves)
+    # a stop between checkpoints saves one too, after the log
+    synced.clear()
+    _, _, result = train(settings, tmp_path / "stopped", stop_after=4)
+    assert result.status == "interrupted"
+    saves = [i for i, name in enumerate(synced) if name.startswith(".last.pt.")]
+    assert len(saves) == 2 and all(synced[i - 1] == log for i in saves)

@@ -173,15 +173,20 @@ class Trainer:
                     self.segment_index += 1
                     self.segment_iteration = 0
                 last = self.iteration == self.cfg.iterations
+                checkpoint = last or self.iteration % self.cfg.checkpoint_every == 0
                 # The log first: a resume keeps the records up to the checkpoint's step,
                 # so a checkpoint must never be ahead of the records that it vouches for.
-                log.flush()
-                if last or self.iteration % self.cfg.checkpoint_every == 0:
+                # Before a checkpoint (fsynced) the log is fsynced too: after an OS crash
+                # the disk holds both or the log alone.
+                log.flush(durable=checkpoint)
+                if checkpoint:
                     self.save_checkpoint()
                 if on_progress is not None:
                     on_progress(self.progress(seg, elapsed))
                 if should_stop() and not last:
-                    self.save_checkpoint()
+                    if not checkpoint:
+                        log.flush(durable=True)
+                        self.save_checkpoint()
                     return TrainResult("interrupted")
                 if segment_done:
                     break

@@ -190,8 +190,9 @@ class RunLogWriter:
                     sequence=self._sequence,
                 )
 
-    def flush(self) -> None:
-        """End the open chunk and push it to the OS, so a kill cannot lose it."""
+    def flush(self, durable: bool = False) -> None:
+        """End the open chunk and push it to the OS, so a kill cannot lose it;
+        ``durable`` also waits until it is on disk (fsync), so an OS crash cannot."""
         if self._closed or self._failed:
             return
         with self._storage():
@@ -199,6 +200,8 @@ class RunLogWriter:
                 self._writer.flush()  # writes the chunk in progress, then flushes the file
             else:
                 self._file.flush()  # unchunked: records are in the file's buffer already
+            if durable:
+                os.fsync(self._file.fileno())
         self._last_flush = time.monotonic()
 
     def close(self) -> None:
