@@ -14,11 +14,11 @@ The same replays also pick the member the refinement starts from (``refine_start
 so for a refined run the count changes training too: the row says which member S's
 ranking would now put first (``refine_start_now``) against the one the refinement
 did start from; where they differ, a run trained with ``--episodes`` replays would
-have refined another member. Even where they agree, replays that run in the training
-process (few enough, ``learn/replays.py``) move the torch random stream the
-refinement then samples from, and replays in workers do not. So only for a run
-without a refinement is the reselected figure what a run at that count gives; for a
-refined run it is a screen.
+have refined another member. So only for a run without a refinement is the
+reselected figure what a run at that count gives; for a refined run it is a screen.
+(Runs trained before replays in the training process left torch's random stream
+alone, ``learn/replays.py``, differ further: there the count also moved the stream
+the refinement's action noise draws from, even where the start member agrees.)
 """
 
 from __future__ import annotations
