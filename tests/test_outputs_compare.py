@@ -236,7 +236,7 @@ def test_a_column_that_pools_runs_of_different_settings_says_so(runs):
     record = json.loads((root / ppo / "run.json").read_text())
     config = record["config"] | {"seed": 2, "num_envs": 8}
     config["ppo"] = config["ppo"] | {"lr": 0.001}
-    clone(root, ppo, "zz-other-setup", config=config)
+    clone(root, ppo, "zz-other-setup", config=config, created="2999-01-01T00:00:00+00:00")
     result = runner.invoke(app, ["compare", "ppo (r1)", "--episodes", "2", "--format", "json"])
     assert result.exit_code == 0, result.output
     (col,) = json.loads(result.stdout)["columns"]

@@ -258,8 +258,8 @@ def mixed_settings(records: list[RunRecord]) -> list[str]:
     for key in keys:
         counts = Counter(f.get(key, "(unrecorded)") for f in flats)
         if len(counts) > 1:
-            values = ", ".join(
-                f"{v} ({n} run{'' if n == 1 else 's'})" for v, n in sorted(counts.items())
+            values = ", ".join(  # in the order of the column's runs
+                f"{v} ({n} run{'' if n == 1 else 's'})" for v, n in counts.items()
             )
             out.append(f"{key}: {values}")
     return out
