@@ -284,6 +284,7 @@ def test_sweep_file_mistakes_are_one_line(tmp_path):
 OTHER_BUDGETS = {
     "grid_ppo_lineage_ant.toml": 819_200,  # PPO at the selected PPO_CCS policy's budget
     "grid_make_run_ant.toml": 400_000,  # `make run`'s training on three seeds
+    "grid_make_run_ant_warm065.toml": 400_000,
 }
 
 
