@@ -35,7 +35,7 @@ bench: install
 # `make run`: PPO_CCS and the two single-objective baselines on Ant (about 6 min on
 # 2 cores), then the paper's Table I and the explanation of the PPO_CCS run, in ./runs.
 # The default 512 steps per copy per update (8 minibatches of 512): at 400k steps the
-# warm start gets 59 updates; at 1024 steps per copy (24 updates, the warm start then on
+# warm start gets 64 updates; at 1024 steps per copy (24 updates, the warm start then on
 # half the budget) its members stood.
 # A tiny version: make run RUN_ENV=toy RUN_BASELINES="target1 target2" RUN_STEPS=2048 \
 #   RUN_NUM_STEPS=64 RUN_ENVS=4

@@ -27,7 +27,7 @@ from v2f_cli.registry.mcap_log import read_log
 
 HERE = Path(__file__).parent
 # warm_share 0.5: the 16-iteration runs below keep three phase segments (AOLS records
-# to lose and redo) where today's default 0.6 would leave one
+# to lose and redo) where today's default 0.65 would leave one
 SETTINGS = {"num_envs": 4, "num_steps": 64, "steps": 2048, "checkpoint_every": 1, "warm_share": 0.5}
 ENV = dict(os.environ, PYTHONPATH=str(HERE.parent), COLUMNS="200")
 

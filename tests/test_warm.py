@@ -56,11 +56,16 @@ def test_warm_share_is_for_ppo_ccs_leaves_the_phases_a_budget_and_is_labelled():
     preset = get_preset("toy")
     label = {
         share: method_of("ppo-ccs").label(build_config({"env": "toy", "warm_share": share}), preset)
-        for share in (0.6, 0.0, 0.25)
+        for share in (0.65, 0.6, 0.0, 0.25)
     }
-    assert label == {0.6: "PPO_CCS", 0.0: "PPO_CCS (no warm)", 0.25: "PPO_CCS (warm 0.25)"}
-    # 0.6 of the budget by default for PPO_CCS; PPO takes none
-    assert build_config({"env": "toy"}).warm_share == 0.6
+    assert label == {
+        0.65: "PPO_CCS",
+        0.6: "PPO_CCS (warm 0.6)",  # the default before 0.65
+        0.0: "PPO_CCS (no warm)",
+        0.25: "PPO_CCS (warm 0.25)",
+    }
+    # 0.65 of the budget by default for PPO_CCS; PPO takes none
+    assert build_config({"env": "toy"}).warm_share == 0.65
     assert build_config({"env": "toy", "algo": "ppo"}).warm_share == 0.0
 
 

@@ -238,7 +238,7 @@ class TrainConfig(BaseModel):
         ),
     )
     warm_share: float = Field(
-        0.6,
+        0.65,
         ge=0,
         lt=1,
         description=(
