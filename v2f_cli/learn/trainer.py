@@ -174,19 +174,15 @@ class Trainer:
                     self.segment_iteration = 0
                 last = self.iteration == self.cfg.iterations
                 checkpoint = last or self.iteration % self.cfg.checkpoint_every == 0
-                # The log first: a resume keeps the records up to the checkpoint's step,
-                # so a checkpoint must never be ahead of the records that it vouches for.
-                # Before a checkpoint (fsynced) the log is fsynced too: after an OS crash
-                # the disk holds both or the log alone.
-                log.flush(durable=checkpoint)
                 if checkpoint:
-                    self.save_checkpoint()
+                    self.checkpoint_after(log)
+                else:
+                    log.flush()
                 if on_progress is not None:
                     on_progress(self.progress(seg, elapsed))
                 if should_stop() and not last:
                     if not checkpoint:
-                        log.flush(durable=True)
-                        self.save_checkpoint()
+                        self.checkpoint_after(log)
                     return TrainResult("interrupted")
                 if segment_done:
                     break
@@ -470,6 +466,13 @@ class Trainer:
         self.env.close()
 
     # ---- checkpoints ----------------------------------------------------------------
+
+    def checkpoint_after(self, log: RunLogWriter) -> None:
+        """The log first: a resume keeps the records up to the checkpoint's step, so a
+        checkpoint must never be ahead of the records it vouches for. The log is fsynced
+        as the checkpoint is: after an OS crash the disk holds both or the log alone."""
+        log.flush(durable=True)
+        self.save_checkpoint()
 
     def save_checkpoint(self) -> None:
         tensors = {
