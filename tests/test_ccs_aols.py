@@ -81,6 +81,35 @@ def test_add_solution_reports_entry():
     ]
 
 
+def test_a_member_offered_untrained_explores_no_weight():
+    # S = {(1, 0)} solved at e_1; the untrained policy (0.2, 0.9) is offered without a
+    # weight: it joins S, but e_2 stays unexplored, so AOLS still proposes it, with an
+    # infinite improvement (no cap on objective 2)
+    aols = AOLS(2, epsilon=0.0)
+    aols.add_solution([1, 0], [1.0, 0.0], "a")
+    assert aols.add_member([0.2, 0.9], "init") is True
+    assert aols.labels == ["a", "init"] and aols.ids == [0, 1]
+    assert len(aols.explored) == 1
+    assert np.array_equal(aols.next_weight(), [0.0, 1.0])
+    assert aols.delta_max == math.inf
+    # once e_2 is solved at (0, 1) the corners are those of the three points, and the
+    # bound holds constraints for the two solved weights only: at the corner between
+    # (1, 0) and (0.2, 0.9), w = (0.9, 0.8) / 1.7, the LP's optimum is the vertex
+    # v = (1, 1) of w'.v <= V*_S(w') at e_1 and e_2, so Delta = w.(1, 1) - w.(1, 0)
+    aols.add_solution([0, 1], [0.0, 1.0], "b")
+    corner = np.array([0.9, 0.8]) / 1.7
+    k = int(np.argmin(np.abs(aols.corner_weights - corner).sum(axis=1)))
+    assert np.allclose(aols.corner_weights[k], corner)
+    assert aols.improvements[k] == pytest.approx(0.8 / 1.7)
+    # a dominated offer does not enter, and one that makes a member redundant evicts it
+    assert aols.add_member([0.1, 0.8], "worse") is False
+    assert aols.add_member([0.3, 0.95], "better") is True
+    assert aols.labels == ["a", "b", "better"]
+    copy = AOLS.from_dict(json.loads(json.dumps(aols.to_dict())))
+    assert copy.labels == aols.labels and len(copy.explored) == 2
+    assert np.array_equal(copy.improvements, aols.improvements)
+
+
 def test_bound_uses_current_values_not_stale_ones():
     aols = AOLS(2, epsilon=0.0)
     aols.add_solution([1, 0], [1.0, 0.0])

@@ -139,6 +139,16 @@ class TrainConfig(BaseModel):
     value_episodes: int = Field(
         5, ge=1, description="Replays per segment end when value_by = eval."
     )
+    initial_member: bool = Field(
+        False,
+        description=(
+            "PPO_CCS with value_by = eval: offer S the untrained policy, valued by its "
+            "replays before training starts (snapshot 'init'). Its mean actions are near "
+            "zero, so on the locomotion tasks it stands still at almost no control cost, a "
+            "trade-off the phases' few iterations from a runner do not reach; with reuse "
+            "best the phases start from it wherever it is the best member."
+        ),
+    )
     hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
     log_std_init: float = Field(
         -1.0,
@@ -302,6 +312,10 @@ class TrainConfig(BaseModel):
                     "weight already"
                 )
             self.warm_share = self.refine_share = 0.0  # the defaults are PPO_CCS's
+        if self.initial_member and (self.algo != "ppo-ccs" or self.value_by != "eval"):
+            # S's values must all be measured one way, and only replays measure a
+            # policy before it has trained
+            raise ValueError("initial_member is for --algo ppo-ccs with value_by = eval")
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self

@@ -218,6 +218,25 @@ class AOLS:
         self._cache = None
         return entered
 
+    def add_member(self, v: np.ndarray, label: Any = None) -> bool:
+        """Offer S a policy that was not trained under any weight (the untrained one);
+        True if v entered S.
+
+        Unlike :meth:`add_solution` it explores no weight: a policy nobody optimised is
+        no evidence that nothing beats S anywhere, so the bound keeps no constraint for
+        it. It still counts through V*_S, as every member of S does.
+        """
+        v = self._vector(v, "v")
+        keep = ccs_indices(np.vstack([self.values, v[None, :]]), self.tol)
+        new = len(self._members)
+        entered = bool(new in keep)
+        self._members = [self._members[i] for i in keep if i < new]
+        if entered:
+            self._members.append(Member(self._next_id, v, label))
+            self._next_id += 1
+        self._cache = None
+        return entered
+
     # ---- derived -----------------------------------------------------------------------
 
     def _derived(self) -> _Derived:

@@ -63,9 +63,9 @@ def summary_table(record, folder_path) -> Table:
         table.add_row("CCS members", str(len(s.ccs)))
         for m in s.ccs:
             mark = " (selected)" if m.snapshot == s.selected else ""
+            w = "untrained" if m.weight is None else _fmt(m.weight, 3)
             table.add_row(
-                f"  {m.snapshot}{mark}",
-                f"returns {_fmt(m.raw)}  w {_fmt(m.weight, 3)}  U {m.utility:.2f}",
+                f"  {m.snapshot}{mark}", f"returns {_fmt(m.raw)}  w {w}  U {m.utility:.2f}"
             )
         if s.delta_r is not None:
             table.add_row("final Delta_r", f"{s.delta_r:.4f}")

@@ -64,6 +64,8 @@ class PPOCCS:
             label += f" (reuse {cfg.reuse_optimizer} Adam)"
         if cfg.value_by == "eval":  # S holds replayed values: a different front
             label += " (value eval)"
+        if cfg.initial_member:  # S starts with the untrained policy
+            label += " (init in S)"
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
         if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"

@@ -30,6 +30,9 @@ from v2f_cli.ccs.region import dominance_region
 from v2f_cli.config import Reuse, WeightMode
 from v2f_cli.registry.run_record import CcsPolicy
 
+#: The snapshot of the untrained policy that ``initial_member`` offers S.
+INITIAL_SNAPSHOT = "init"
+
 #: The optimistic bound caps each objective at the best value seen plus this share
 #: of the spread seen (DESIGN.md: "the best seen plus a margin").
 V_MAX_MARGIN = 0.25
@@ -304,8 +307,22 @@ class AolsSchedule:
         policy = CcsPolicy(snapshot=snapshot, raw=raw.tolist(), weight=weight.tolist())
         # AOLS keeps labels as plain JSON data (its state is serialised as such).
         entered = self.aols.add_solution(weight, value, label=policy.model_dump())
-        self.aols.set_v_max(optimistic_caps(np.array([e.value for e in self.aols.explored])))
+        self.aols.set_v_max(optimistic_caps(self._measured()))
         return SegmentResult(snapshot if entered else None, self.aols.summary())
+
+    def add_initial(self, raw: np.ndarray, value: np.ndarray) -> SegmentResult:
+        """Offer S the untrained policy, measured before any training
+        (``initial_member``); its snapshot is :data:`INITIAL_SNAPSHOT`."""
+        policy = CcsPolicy(snapshot=INITIAL_SNAPSHOT, raw=raw.tolist(), weight=None)
+        entered = self.aols.add_member(value, label=policy.model_dump())
+        self.aols.set_v_max(optimistic_caps(self._measured()))
+        return SegmentResult(INITIAL_SNAPSHOT if entered else None, self.aols.summary())
+
+    def _measured(self) -> np.ndarray:
+        """Every value measured so far: the explored weights', and the members' (the
+        untrained policy's is measured without exploring a weight)."""
+        values = [e.value for e in self.aols.explored] + [m.value for m in self.aols.members]
+        return np.array(values)
 
     def iorm(self) -> np.ndarray:
         return self.W

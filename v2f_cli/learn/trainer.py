@@ -36,7 +36,7 @@ from v2f_cli.learn.model_spec import build_network, network_spec
 from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, discounted_return_std
 from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
-from v2f_cli.learn.schedule import Segment
+from v2f_cli.learn.schedule import INITIAL_SNAPSHOT, AolsSchedule, Segment
 from v2f_cli.learn.selection import VALUE_SEED, best_member, rank_members
 from v2f_cli.learn.snapshots import Normalizer, Policy, cpu_state, save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
@@ -146,6 +146,8 @@ class Trainer:
         for seg in self.segments[self.segment_index :]:
             if self.segment_iteration == 0:
                 self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
+                if self.iteration == 0 and self.cfg.initial_member:
+                    self.offer_initial_policy()  # S starts with the untrained policy
                 if seg.refine:  # refine_share: the selected member, under --prefer
                     self.continue_from(self.refine_start())
                 else:
@@ -348,6 +350,23 @@ class Trainer:
         episodes = run_episodes(self.preset, policy, self.cfg.value_episodes, VALUE_SEED)
         return np.mean([e.returns for e in episodes], axis=0)
 
+    def offer_initial_policy(self) -> None:
+        """``initial_member``: offer S the untrained policy, valued by its replays like
+        every segment (``value_by = "eval"``, which the config requires). Its mean
+        actions are near zero, so on the locomotion tasks it stands: the optimum of the
+        cost objectives that no weight's few phase iterations would reach from a runner.
+        It is measured after the first rollout, which fixes the scales its value is
+        normalised by; that rollout has already moved the observation statistics, and
+        the snapshot keeps them, so it replays as measured."""
+        schedule = self.schedule
+        if not isinstance(schedule, AolsSchedule):  # single-objective PPO keeps no S
+            return
+        raw = self.replayed_value()
+        value = raw / self.fixed_scales
+        if schedule.add_initial(raw, value).snapshot is not None:
+            self.save_policy(INITIAL_SNAPSHOT, raw, value, "eval", trained=False)
+            self.policy_source = INITIAL_SNAPSHOT  # the model is that policy as it stands
+
     def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
         training = self.measured_value()
         self.segment_episodes = []
@@ -386,12 +405,14 @@ class Trainer:
         raw: np.ndarray | None,
         value: np.ndarray | None,
         measured_by: str = "training",
+        trained: bool = True,
     ) -> None:
         meta = {
             "name": name,
             "env": self.preset.name,
             "step": self.step,
-            "weight": self.weight.tolist(),
+            # the weight it was trained under, None for the untrained policy
+            "weight": self.weight.tolist() if trained else None,
             "objective_scales": self.fixed_scales.tolist(),
             "measured_raw": None if raw is None else raw.tolist(),
             "measured": None if value is None else value.tolist(),

@@ -42,11 +42,12 @@ class Totals(BaseModel):
 class CcsPolicy(BaseModel):
     """A policy AOLS kept in S: its snapshot, the raw values measured at its segment's
     end (mean undiscounted returns of the training episodes) and the weight it was
-    trained under (on normalised objectives)."""
+    trained under (on normalised objectives); None for the untrained policy that
+    ``initial_member`` offers S before any training."""
 
     snapshot: str
     raw: list[float]
-    weight: list[float]
+    weight: list[float] | None
 
 
 class CcsMember(CcsPolicy):
@@ -119,6 +120,7 @@ SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "warm_share": 0.0,
     "reuse_optimizer": "fresh",
     "select_episodes": 5,
+    "initial_member": False,
 }
 
 

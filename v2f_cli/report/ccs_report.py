@@ -151,7 +151,7 @@ def members_table(data: dict) -> Table:
         table.add_row(
             name,
             *(f"{v:.2f}" for v in m["raw"]),
-            _vec(m["weight"]),
+            "untrained" if m["weight"] is None else _vec(m["weight"]),
             "-" if m["utility"] is None else f"{m['utility']:.2f}",
         )
     if data.get("value_by") == "eval":
@@ -163,6 +163,9 @@ def members_table(data: dict) -> Table:
         )
     else:
         measured = "of the training episodes that ended in its last iteration"
+    untrained = [m["snapshot"] for m in data["members"] if m["weight"] is None]
+    if untrained:  # initial_member: measured before training, like a segment's end
+        measured += f"; {', '.join(untrained)}: the untrained policy, before training"
     table.caption = (
         f"raw values measured at the segment's end (mean undiscounted returns {measured}); "
         "utility: what the run ranked by (held-out deterministic replays, or these values) "
