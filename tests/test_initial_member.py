@@ -16,6 +16,7 @@ from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.evaluate import run_episodes
 from v2f_cli.learn.methods import method_of
+from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
 from v2f_cli.learn.selection import VALUE_SEED
 from v2f_cli.learn.snapshots import load_snapshot
 from v2f_cli.registry.mcap_log import read_log
@@ -48,6 +49,30 @@ def test_the_untrained_policy_is_measured_by_replays_and_joins_s_unexplored(tmp_
     assert members["init"].raw == init.meta["measured_raw"]
     caption = str(members_table(ccs_run_data(folder, folder.load())).caption)
     assert "init: the untrained policy, before training" in caption
+
+
+def test_the_untrained_policy_goes_on_only_where_it_is_strictly_best():
+    # S: the stander (0, 1), untrained, and a runner (3, -2) trained under e_1. At
+    # e_2 the stander is best; at their corner w = (0.5, 0.5), where both score 0.5,
+    # the runner goes on (a stander does not learn to run in a few iterations); a
+    # trained member tied with another keeps the first of equals, as without it.
+    schedule = AolsSchedule(
+        plan_segments(8, [0, 1], [1, 1], 4), ["a", "b"], "marginal", 1e-3, "best"
+    )
+    stander, runner = np.array([0.0, 1.0]), np.array([3.0, -2.0])
+    assert schedule.add_initial(stander, stander).snapshot == "init"
+    schedule.end_segment(Segment(1, 0, 0, 1), np.array([1.0, 0.0]), runner, runner)
+    corner = np.array([0.5, 0.5])
+    assert float(corner @ stander) == float(corner @ runner)
+    assert schedule.start_policy(np.array([0.0, 1.0])) == "init"
+    assert schedule.start_policy(corner) == "seg000"
+    assert schedule.start_policy(np.array([1.0, 0.0])) == "seg000"
+    assert schedule.start_policy(np.array([0.49, 0.51])) == "init"  # best by 0.04
+    # without the untrained policy: (1, 0) and (0, 1) tie at the centre, first kept
+    plain = AolsSchedule(plan_segments(8, [0, 1], [1, 1], 4), ["a", "b"], "marginal", 1e-3, "best")
+    for k, v in enumerate([[1.0, 0.0], [0.0, 1.0]]):
+        plain.end_segment(Segment(1, k, k, 1), np.eye(2)[k], np.array(v), np.array(v))
+    assert plain.start_policy(corner) == "seg000"
 
 
 def test_the_first_segment_trains_as_without_it(tmp_path):

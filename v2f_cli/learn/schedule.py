@@ -33,6 +33,9 @@ from v2f_cli.registry.run_record import CcsPolicy
 #: The snapshot of the untrained policy that ``initial_member`` offers S.
 INITIAL_SNAPSHOT = "init"
 
+#: Two members whose w.V differ by less than this share are tied at w (a corner).
+TIE_TOL = 1e-9
+
 #: The optimistic bound caps each objective at the best value seen plus this share
 #: of the spread seen (DESIGN.md: "the best seen plus a margin").
 V_MAX_MARGIN = 0.25
@@ -291,11 +294,28 @@ class AolsSchedule:
 
     def start_policy(self, weight: np.ndarray) -> str | None:
         """``best``: the member of S with the highest w.V (normalised values; the first
-        of equals), as in OLS with policy reuse (Roijers 2016; Mossalam et al. 2016)."""
+        of equals), as in OLS with policy reuse (Roijers 2016; Mossalam et al. 2016).
+
+        The untrained policy (``initial_member``) goes on only where it is best by more
+        than float rounding: a corner weight is where two members tie, and at the
+        corner between the stander and a runner a few iterations make the runner
+        cheaper, but never teach the stander to run."""
         members = self.aols.members
         if self.reuse != "best" or not members:
             return None
-        best = max(members, key=lambda m: float(np.dot(weight, m.value)))
+
+        def score(m) -> float:
+            return float(np.dot(weight, m.value))
+
+        best = max(members, key=score)
+        if CcsPolicy.model_validate(best.label).weight is None:
+            tied = score(best) - TIE_TOL * max(1.0, abs(score(best)))
+            trained = [
+                m
+                for m in members
+                if CcsPolicy.model_validate(m.label).weight is not None and score(m) >= tied
+            ]
+            best = trained[0] if trained else best
         return CcsPolicy.model_validate(best.label).snapshot
 
     def end_segment(
