@@ -16,6 +16,7 @@ from v2f_cli.cli import app
 from v2f_cli.envs import pixels
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.learn import cnn
+from v2f_cli.learn import records as rec
 from v2f_cli.learn.cnn import PixelActorCritic
 from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, normalizer_from_state
 from v2f_cli.learn.session import StopFlag, reopen_run, run_training
@@ -151,6 +152,25 @@ TINY_PIXELS = {
     "checkpoint_every": 1,
     "ppo": {"num_minibatches": 2, "epochs": 1},
 }
+
+
+def test_replays_in_the_training_process_leave_its_frames_alone(short_ant, tmp_path):
+    # Under fixed W and the one actor carried over nothing the training does depends
+    # on S's values, so replaying each segment's policy (value_by = eval, in this
+    # process: a second renderer that opens and closes its own OpenGL context) must
+    # leave every update and training episode as it is without them. Before
+    # pixels.render_frame, the copies rendered in whichever context was current.
+    fixed = {"weights": "fixed", "reuse": "last", "steps": 512}
+    a, _, _ = train(TINY_PIXELS | fixed | {"value_by": "training"}, tmp_path / "a")
+    b, _, _ = train(
+        TINY_PIXELS | fixed | {"value_by": "eval", "initial_member": False}, tmp_path / "b"
+    )
+
+    def training(folder):
+        topics = (rec.TOPIC_UPDATE, rec.TOPIC_EPISODE)
+        return [x for x in log_without_timing(folder.log_path) if x[0] in topics]
+
+    assert len(training(a)) > 8 and training(a) == training(b)
 
 
 def test_a_tiny_pixel_run_trains_evaluates_and_resumes(short_ant, tmp_path):

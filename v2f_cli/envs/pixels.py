@@ -153,6 +153,19 @@ def require_rendering(preset: EnvPreset) -> None:
     _renders.add(preset.name)
 
 
+def render_frame(env: Any) -> Any:
+    """``env.render()`` in ``env``'s own OpenGL context. Gymnasium makes a MuJoCo env's
+    context current when it creates the env's viewer (and on each render only when
+    one env has two viewers), so with several envs in one process every copy renders
+    in whichever context was made current last, and once a replay env in the same
+    process has rendered and closed, the training copies' frames were no longer what
+    they had been (tests/test_pixels.py)."""
+    viewer = getattr(getattr(env.unwrapped, "mujoco_renderer", None), "viewer", None)
+    if viewer is not None:
+        viewer.make_context_current()
+    return env.render()
+
+
 def channel_first(frame: Any) -> np.ndarray:
     """An (H, W, 3) uint8 frame (what ``env.render()`` returns) as a (3, H, W) float32
     array (values 0..255)."""

@@ -200,7 +200,7 @@ class PixelVectorEnv(VectorRewardEnv):
     def observe(self, i: int, obs: np.ndarray, new_episode: bool) -> np.ndarray:
         from v2f_cli.envs import pixels
 
-        frame = self._envs[i].render()
+        frame = pixels.render_frame(self._envs[i])
         if new_episode:
             return pixels.first_stack(frame, self.frame_stack)
         return pixels.next_stack(self._obs[i], frame, self.frame_stack)

@@ -110,10 +110,10 @@ def _state(obs: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
 
 def _frames(env: gym.Env, frame_stack: int) -> See:
     """What a pixel policy sees after each reset (``previous`` None) and step."""
-    from v2f_cli.envs.pixels import first_stack, next_stack
+    from v2f_cli.envs.pixels import first_stack, next_stack, render_frame
 
     def see(obs: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
-        frame = env.render()
+        frame = render_frame(env)
         if previous is None:
             return first_stack(frame, frame_stack)
         return next_stack(previous, frame, frame_stack)
