@@ -8,10 +8,11 @@ from v2f_cli.learn.session import StopFlag, reopen_run, run_training, start_run
 from v2f_cli.registry.mcap_log import read_log
 
 #: The learner as the paper sets it up (no warm start, no refinement, std 1 at the
-#: start): the tests of one mechanism each (the plan, reuse, replays, resume) compare
-#: against it; tests/test_warm.py and tests/test_refine.py cover the defaults' warm
-#: start and refinement.
-PAPER_START = {"warm_share": 0.0, "refine_share": 0.0, "log_std_init": 0.0}
+#: start, S valued by the training episodes): the tests of one mechanism each (the
+#: plan, reuse, replays, resume) compare against it; tests/test_warm.py,
+#: tests/test_refine.py, tests/test_segment_values.py and tests/test_initial_member.py
+#: cover the defaults' warm start, refinement, replayed values and untrained member.
+PAPER_START = {"warm_share": 0.0, "refine_share": 0.0, "log_std_init": 0.0, "value_by": "training"}
 
 #: A toy setup PPO_CCS solves in ~15 s on one core (measured: max utility loss 0.89
 #: against the closed-form front, whose spread is 20.48).

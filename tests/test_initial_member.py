@@ -22,7 +22,7 @@ from v2f_cli.learn.snapshots import load_snapshot
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.report.ccs_report import ccs_run_data, members_table
 
-EVAL = TINY | {"value_by": "eval", "value_episodes": 3}
+EVAL = TINY | {"value_by": "eval", "value_episodes": 3, "initial_member": False}
 INIT = EVAL | {"initial_member": True}
 
 
@@ -101,12 +101,19 @@ def test_runs_with_the_initial_member_are_seeded_and_resume_exactly(tmp_path):
 def test_the_label_says_so_and_training_values_refuse_it(tmp_path):
     preset = get_preset("toy")
     assert method_of("ppo-ccs").label(build_config(INIT), preset) == (
-        "PPO_CCS (value eval) (init in S) (no warm) (no refine)"
+        "PPO_CCS (no warm) (no refine)"
     )
+    assert method_of("ppo-ccs").label(build_config(EVAL), preset) == (
+        "PPO_CCS (no init) (no warm) (no refine)"
+    )
+    # the default, and left out where it cannot be: training values, single-objective PPO
+    assert build_config({"env": "toy"}).initial_member is True
+    assert build_config(TINY).initial_member is False
+    assert build_config({"env": "toy", "algo": "ppo"}).initial_member is False
     with pytest.raises(UserError, match="initial_member is for --algo ppo-ccs with value_by"):
         build_config(TINY | {"initial_member": True})
     cfg = tmp_path / "c.toml"
-    cfg.write_text("initial_member = true\n")
+    cfg.write_text('value_by = "training"\ninitial_member = true\n')
     result = CliRunner().invoke(
         app, ["train", "toy", "--config", str(cfg), "--runs-dir", str(tmp_path / "runs")]
     )

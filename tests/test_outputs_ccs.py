@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 from v2f_cli.cli import app
 from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM
 from v2f_cli.registry.mcap_log import read_log
+from v2f_cli.registry.runs import RunFolder
 
 runner = CliRunner()
 
@@ -41,7 +42,7 @@ def test_json_is_the_log_and_the_record(runs):
     assert data["plot"] is None
     # front quality of the evaluated CCS (10 episodes from seed 0, from the eval cache)
     front = data["front"]
-    names = list(dict.fromkeys([*(m["snapshot"] for m in summary["ccs"]), summary["selected"]]))
+    names = RunFolder(root / ccs).load().summary.offered  # members, selected, refined
     assert front["evaluated"] == names and front["policies"] == len(names)
     assert (front["episodes"], front["seed"]) == (10, 0)
     from v2f_cli.ccs.metrics import eum_weights, expected_utility, hypervolume
@@ -74,7 +75,6 @@ def test_table_and_plot(runs, tmp_path):
 
 
 def test_infinite_delta_r_is_marked_not_plotted(runs, tmp_path):
-    from v2f_cli.registry.runs import RunFolder
     from v2f_cli.report.ccs_report import ccs_run_data
     from v2f_cli.report.plots import ccs_figure
 

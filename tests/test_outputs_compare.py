@@ -14,6 +14,7 @@ from outputs_runs import one_error_line
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
+from v2f_cli.registry.runs import RunFolder
 
 runner = CliRunner()
 
@@ -107,8 +108,7 @@ def test_front_quality_is_the_ccs_engines_metrics_of_the_evaluated_policies(runs
     data = json.loads(compare())
 
     def offered(run):
-        summary = json.loads((root / run / "run.json").read_text())["summary"]
-        names = list(dict.fromkeys([*(m["snapshot"] for m in summary["ccs"]), summary["selected"]]))
+        names = RunFolder(root / run).load().summary.offered  # members, selected, refined
         return np.array(
             [
                 json.loads((root / run / "eval" / f"{n}-n2-s0.json").read_text())["mean"]

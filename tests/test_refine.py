@@ -70,7 +70,7 @@ def test_the_refinement_trains_the_selected_member_outside_the_ccs(tmp_path):
     assert result.status == "finished"
     record = folder.load()
     summary = record.summary
-    assert record.label == "PPO_CCS (no warm) (refine 0.25)"
+    assert record.label == "PPO_CCS (value training) (no warm) (refine 0.25)"
     refined = summary.refined
     assert refined is not None and refined.snapshot == "final"
     assert refined.steps == 4 * 128
@@ -121,7 +121,9 @@ def test_explain_ccs_and_compare_name_the_refined_policy(tmp_path):
         + ["--runs-dir", str(runs)],
     )
     assert result.exit_code == 0, result.output
-    assert re.search(r"│ refined( \(selected\))? +│ final: seg\d{3}", result.output)  # its row
+    assert re.search(
+        r"│ refined( \(selected\))? +│ final: (seg\d{3}|init)", result.output
+    )  # its row
     (run,) = [p.name for p in runs.iterdir()]
     summary = json.loads((runs / run / "run.json").read_text())["summary"]
     refined = summary["refined"]

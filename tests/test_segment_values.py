@@ -17,7 +17,7 @@ from v2f_cli.learn.snapshots import load_snapshot
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.report.ccs_report import ccs_run_data, members_table
 
-EVAL = TINY | {"value_by": "eval", "value_episodes": 3}
+EVAL = TINY | {"value_by": "eval", "value_episodes": 3, "initial_member": False}
 
 
 def ccs_records(folder) -> list[dict]:
@@ -53,8 +53,9 @@ def test_eval_values_are_the_replays_of_each_segments_snapshot(tmp_path):
     assert "of 3 deterministic replays from seed 20000" in str(members_table(data).caption)
 
 
-def test_training_values_stay_the_default(tmp_path):
-    assert build_config({"env": "toy"}).value_by == "training"
+def test_eval_values_are_the_default_and_training_values_are_the_papers(tmp_path):
+    assert build_config({"env": "toy"}).value_by == "eval"
+    assert TINY["value_by"] == "training"  # the mechanism tests' learner is the paper's
     folder, _, _ = train(TINY, tmp_path)
     records = ccs_records(folder)
     assert records and all(r["measured_by"] == "training" for r in records)
@@ -92,7 +93,7 @@ def test_single_objective_ppo_replays_nothing_and_the_label_names_eval_values(
     preset = get_preset("toy")
     assert (
         method_of("ppo-ccs").label(build_config(EVAL), preset)
-        == "PPO_CCS (value eval) (no warm) (no refine)"
+        == "PPO_CCS (no init) (no warm) (no refine)"
     )
     ppo = EVAL | {"algo": "ppo", "objective": "target1"}
     assert method_of("ppo").label(build_config(ppo), preset) == "PPO (R1)"

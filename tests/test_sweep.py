@@ -301,7 +301,10 @@ def test_the_benchmark_sweep_files_are_valid():
         # reruns the learner it measured whatever today's defaults are
         for trial in spec.trials():
             if trial.config().algo == "ppo-ccs":
-                assert {"warm_share", "select_episodes"} <= set(trial.settings), (path, trial)
+                named = {"warm_share", "select_episodes", "value_by"}
+                if trial.config().value_by == "eval":
+                    named.add("initial_member")
+                assert named <= set(trial.settings), (path, trial)
 
 
 def test_a_trial_that_crashes_names_its_last_line_and_its_log(tmp_path):

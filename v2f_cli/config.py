@@ -128,19 +128,19 @@ class TrainConfig(BaseModel):
         ),
     )
     value_by: Literal["training", "eval"] = Field(
-        "training",
+        "eval",
         description=(
-            "PPO_CCS: the value a segment hands to AOLS (and S keeps): the mean return of the "
-            "training episodes that ended in its last iteration (training, the paper's), or "
-            "of deterministic replays of the policy as the segment ends (eval: "
-            "value_episodes episodes on seeds from 20000, what `v2f eval` would measure)."
+            "PPO_CCS: the value a segment hands to AOLS (and S keeps): the mean return of "
+            "deterministic replays of the policy as the segment ends (eval: value_episodes "
+            "episodes on seeds from 20000, what `v2f eval` would measure), or of the "
+            "training episodes that ended in its last iteration (training, the paper's)."
         ),
     )
     value_episodes: int = Field(
         5, ge=1, description="Replays per segment end when value_by = eval."
     )
     initial_member: bool = Field(
-        False,
+        True,
         description=(
             "PPO_CCS with value_by = eval: offer S the untrained policy, valued by its "
             "replays before training starts (snapshot 'init'). Its mean actions are near "
@@ -315,7 +315,9 @@ class TrainConfig(BaseModel):
         if self.initial_member and (self.algo != "ppo-ccs" or self.value_by != "eval"):
             # S's values must all be measured one way, and only replays measure a
             # policy before it has trained
-            raise ValueError("initial_member is for --algo ppo-ccs with value_by = eval")
+            if "initial_member" in self.model_fields_set:
+                raise ValueError("initial_member is for --algo ppo-ccs with value_by = eval")
+            self.initial_member = False  # the default is for PPO_CCS's replayed values
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self

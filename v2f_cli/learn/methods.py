@@ -62,10 +62,10 @@ class PPOCCS:
             label += " (reuse last)"
         if cfg.reuse_optimizer != REUSE_OPTIMIZER_DEFAULT:
             label += f" (reuse {cfg.reuse_optimizer} Adam)"
-        if cfg.value_by == "eval":  # S holds replayed values: a different front
-            label += " (value eval)"
-        if cfg.initial_member:  # S starts with the untrained policy
-            label += " (init in S)"
+        if cfg.value_by != VALUE_BY_DEFAULT:  # S holds values measured another way
+            label += f" (value {cfg.value_by})"
+        elif cfg.initial_member != INITIAL_MEMBER_DEFAULT:  # with replayed values only
+            label += " (init in S)" if cfg.initial_member else " (no init)"
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
         if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"
@@ -108,10 +108,12 @@ class PPOCCS:
         )
 
 
-#: The default warm start and refinement, which a PPO_CCS label leaves unsaid.
+#: The defaults a PPO_CCS label leaves unsaid.
 WARM_DEFAULT = TrainConfig.model_fields["warm_share"].default
 REFINE_DEFAULT = TrainConfig.model_fields["refine_share"].default
 REUSE_OPTIMIZER_DEFAULT = TrainConfig.model_fields["reuse_optimizer"].default
+VALUE_BY_DEFAULT = TrainConfig.model_fields["value_by"].default
+INITIAL_MEMBER_DEFAULT = TrainConfig.model_fields["initial_member"].default
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}
 
