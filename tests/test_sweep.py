@@ -285,6 +285,7 @@ OTHER_BUDGETS = {
     "grid_ppo_lineage_ant.toml": 819_200,  # PPO at the selected PPO_CCS policy's budget
     "grid_make_run_ant.toml": 400_000,  # `make run`'s training on three seeds
     "grid_make_run_ant_warm065.toml": 400_000,
+    "grid_make_run_ant_replayed.toml": 400_000,
 }
 
 
