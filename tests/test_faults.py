@@ -262,6 +262,7 @@ KILL_RUNS = {  # 16 iterations each; the sync engine, so resumes are exact
         "num_steps": 64,
         "steps": 2048,
         "select_episodes": 1,
+        "value_episodes": 1,  # the untrained Ant stands 1000 steps per replay
     },  # fmt: skip
 }
 

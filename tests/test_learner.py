@@ -75,7 +75,7 @@ def test_resume_continues_exactly(tmp_path):
 
 
 def test_short_ant_run_writes_every_topic(isolated_runs_dir):
-    settings = {"env": "ant", "steps": 4096, "num_envs": 2, "num_steps": 512}
+    settings = {"env": "ant", "steps": 4096, "num_envs": 2, "num_steps": 512, "value_episodes": 1}
     settings |= {"segments_per_phase": 1, "ppo": {"epochs": 1, "num_minibatches": 2}}
     folder, _, result = train(settings, isolated_runs_dir)
     assert result.status == "finished"
