@@ -98,6 +98,11 @@ class WeightSchedule(Protocol):
         None when the schedule keeps no CCS."""
         ...
 
+    def add_initial(self, raw: np.ndarray, value: np.ndarray) -> SegmentResult | None:
+        """Offer S the untrained policy (``initial_member``); None when the schedule
+        keeps no CCS."""
+        ...
+
     def iorm(self) -> np.ndarray | None:
         """The IORM W to log after every iteration, or None (no IORM)."""
         ...
@@ -220,6 +225,9 @@ class FixedWeight:
     def end_segment(self, seg, weight, raw, value) -> None:
         return None
 
+    def add_initial(self, raw, value) -> None:
+        return None
+
     def iorm(self) -> None:
         return None
 
@@ -300,23 +308,16 @@ class AolsSchedule:
         than float rounding: a corner weight is where two members tie, and at the
         corner between the stander and a runner a few iterations make the runner
         cheaper, but never teach the stander to run."""
-        members = self.aols.members
-        if self.reuse != "best" or not members:
+        if self.reuse != "best" or not self.aols.members:
             return None
-
-        def score(m) -> float:
-            return float(np.dot(weight, m.value))
-
-        best = max(members, key=score)
-        if CcsPolicy.model_validate(best.label).weight is None:
-            tied = score(best) - TIE_TOL * max(1.0, abs(score(best)))
-            trained = [
-                m
-                for m in members
-                if CcsPolicy.model_validate(m.label).weight is not None and score(m) >= tied
-            ]
-            best = trained[0] if trained else best
-        return CcsPolicy.model_validate(best.label).snapshot
+        policies = [CcsPolicy.model_validate(m.label) for m in self.aols.members]
+        scores = [float(np.dot(weight, m.value)) for m in self.aols.members]
+        best = int(np.argmax(scores))  # the first of equals
+        if policies[best].weight is None:
+            tied = scores[best] - TIE_TOL * max(1.0, abs(scores[best]))
+            trained = [k for k, p in enumerate(policies) if p.weight is not None]
+            best = next((k for k in trained if scores[k] >= tied), best)
+        return policies[best].snapshot
 
     def end_segment(
         self, seg: Segment, weight: np.ndarray, raw: np.ndarray, value: np.ndarray

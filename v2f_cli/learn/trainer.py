@@ -36,7 +36,7 @@ from v2f_cli.learn.model_spec import build_network, network_spec
 from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, discounted_return_std
 from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
-from v2f_cli.learn.schedule import INITIAL_SNAPSHOT, AolsSchedule, Segment
+from v2f_cli.learn.schedule import INITIAL_SNAPSHOT, Segment
 from v2f_cli.learn.selection import VALUE_SEED, best_member, rank_members
 from v2f_cli.learn.snapshots import Normalizer, Policy, cpu_state, save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
@@ -358,12 +358,10 @@ class Trainer:
         It is measured after the first rollout, which fixes the scales its value is
         normalised by; that rollout has already moved the observation statistics, and
         the snapshot keeps them, so it replays as measured."""
-        schedule = self.schedule
-        if not isinstance(schedule, AolsSchedule):  # single-objective PPO keeps no S
-            return
         raw = self.replayed_value()
         value = raw / self.fixed_scales
-        if schedule.add_initial(raw, value).snapshot is not None:
+        result = self.schedule.add_initial(raw, value)
+        if result is not None and result.snapshot is not None:
             self.save_policy(INITIAL_SNAPSHOT, raw, value, "eval", trained=False)
             self.policy_source = INITIAL_SNAPSHOT  # the model is that policy as it stands
 
