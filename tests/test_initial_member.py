@@ -60,7 +60,7 @@ def test_the_untrained_policy_goes_on_only_where_it_is_strictly_best():
         plan_segments(8, [0, 1], [1, 1], 4), ["a", "b"], "marginal", 1e-3, "best"
     )
     stander, runner = np.array([0.0, 1.0]), np.array([3.0, -2.0])
-    assert schedule.add_initial(stander, stander).snapshot == "init"
+    assert schedule.add_member("init", stander, stander, None).snapshot == "init"
     schedule.end_segment(Segment(1, 0, 0, 1), np.array([1.0, 0.0]), runner, runner)
     corner = np.array([0.5, 0.5])
     assert float(corner @ stander) == float(corner @ runner)

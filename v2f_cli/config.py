@@ -149,6 +149,18 @@ class TrainConfig(BaseModel):
             "best the phases start from it wherever it is the best member."
         ),
     )
+    warm_members: int = Field(
+        0,
+        ge=0,
+        description=(
+            "PPO_CCS with value_by = eval and a warm start: offer S the warm start's "
+            "policy this many times before its end, evenly spaced, each valued by its "
+            "replays like a segment's end (snapshots warm1, warm2, ...). Part-way, a "
+            "runner is slower and cheaper, a trade-off between the stander and the "
+            "runner that the phases' few iterations do not reach. They explore no "
+            "weight: only candidates for S, no evidence for the bound."
+        ),
+    )
     hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
     log_std_init: float = Field(
         -1.0,
@@ -318,6 +330,12 @@ class TrainConfig(BaseModel):
             if "initial_member" in self.model_fields_set:
                 raise ValueError("initial_member is for --algo ppo-ccs with value_by = eval")
             self.initial_member = False  # the default is for PPO_CCS's replayed values
+        if self.warm_members and (
+            self.algo != "ppo-ccs" or self.value_by != "eval" or self.warm_share == 0
+        ):
+            raise ValueError(
+                "warm_members is for --algo ppo-ccs with value_by = eval and warm_share > 0"
+            )
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self

@@ -33,6 +33,25 @@ from v2f_cli.registry.run_record import CcsPolicy
 #: The snapshot of the untrained policy that ``initial_member`` offers S.
 INITIAL_SNAPSHOT = "init"
 
+
+def warm_snapshot(k: int) -> str:
+    """The snapshot of the warm start's k-th policy part-way (``warm_members``), 1-based."""
+    return f"warm{k}"
+
+
+def is_warm_snapshot(name: str) -> bool:
+    """Whether ``name`` is one of :func:`warm_snapshot`'s."""
+    return name.startswith("warm") and name[4:].isdigit()
+
+
+def warm_member_points(iterations: int, count: int) -> list[int]:
+    """The warm start's iterations (1-based, counted within it) after which
+    ``warm_members`` offers S its policy: ``count`` evenly spaced, before its end (the
+    end is the segment's own value). Fewer where the warm start is too short."""
+    points = {round(iterations * k / (count + 1)) for k in range(1, count + 1)}
+    return sorted(p for p in points if 0 < p < iterations)
+
+
 #: Two members whose w.V differ by less than this share are tied at w (a corner).
 TIE_TOL = 1e-9
 
@@ -98,9 +117,13 @@ class WeightSchedule(Protocol):
         None when the schedule keeps no CCS."""
         ...
 
-    def add_initial(self, raw: np.ndarray, value: np.ndarray) -> SegmentResult | None:
-        """Offer S the untrained policy (``initial_member``); None when the schedule
-        keeps no CCS."""
+    def add_member(
+        self, snapshot: str, raw: np.ndarray, value: np.ndarray, weight: np.ndarray | None
+    ) -> SegmentResult | None:
+        """Offer S a policy measured without exploring a weight: the untrained one
+        (``initial_member``, ``weight`` None) or the warm start part-way
+        (``warm_members``, the weight it trains under); None when the schedule keeps no
+        CCS."""
         ...
 
     def iorm(self) -> np.ndarray | None:
@@ -225,7 +248,7 @@ class FixedWeight:
     def end_segment(self, seg, weight, raw, value) -> None:
         return None
 
-    def add_initial(self, raw, value) -> None:
+    def add_member(self, snapshot, raw, value, weight) -> None:
         return None
 
     def iorm(self) -> None:
@@ -331,17 +354,21 @@ class AolsSchedule:
         self.aols.set_v_max(optimistic_caps(self._measured()))
         return SegmentResult(snapshot if entered else None, self.aols.summary())
 
-    def add_initial(self, raw: np.ndarray, value: np.ndarray) -> SegmentResult:
-        """Offer S the untrained policy, measured before any training
-        (``initial_member``); its snapshot is :data:`INITIAL_SNAPSHOT`."""
-        policy = CcsPolicy(snapshot=INITIAL_SNAPSHOT, raw=raw.tolist(), weight=None)
+    def add_member(
+        self, snapshot: str, raw: np.ndarray, value: np.ndarray, weight: np.ndarray | None
+    ) -> SegmentResult:
+        """Offer S a policy that explores no weight (the untrained one, or the warm start
+        part-way): it is no evidence about the bound, only a candidate member."""
+        label = None if weight is None else weight.tolist()
+        policy = CcsPolicy(snapshot=snapshot, raw=raw.tolist(), weight=label)
         entered = self.aols.add_member(value, label=policy.model_dump())
         self.aols.set_v_max(optimistic_caps(self._measured()))
-        return SegmentResult(INITIAL_SNAPSHOT if entered else None, self.aols.summary())
+        return SegmentResult(snapshot if entered else None, self.aols.summary())
 
     def _measured(self) -> np.ndarray:
         """Every value measured so far: the explored weights', and the members' (the
-        untrained policy's is measured without exploring a weight)."""
+        untrained policy's and the warm start's part-way are measured without exploring
+        a weight)."""
         values = [e.value for e in self.aols.explored] + [m.value for m in self.aols.members]
         return np.array(values)
 

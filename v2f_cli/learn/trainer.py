@@ -36,7 +36,12 @@ from v2f_cli.learn.model_spec import build_network, network_spec
 from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, discounted_return_std
 from v2f_cli.learn.ppo import RolloutBatch, make_optimizer, ppo_update
 from v2f_cli.learn.rollout import Rollout, RolloutCollector
-from v2f_cli.learn.schedule import INITIAL_SNAPSHOT, Segment
+from v2f_cli.learn.schedule import (
+    INITIAL_SNAPSHOT,
+    Segment,
+    warm_member_points,
+    warm_snapshot,
+)
 from v2f_cli.learn.selection import VALUE_SEED, best_member, rank_members
 from v2f_cli.learn.snapshots import Normalizer, Policy, cpu_state, save_snapshot
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
@@ -169,6 +174,8 @@ class Trainer:
                 self.iteration += 1
                 elapsed = rollout_seconds + time.perf_counter() - t0
                 self.log_iteration(log, seg, rollout.episodes, stats, elapsed)
+                if seg.warm and self.segment_iteration in self.warm_points(seg):
+                    self.offer_warm_policy(seg)  # S gets the warm start part-way
                 segment_done = self.segment_iteration == seg.iterations
                 if segment_done:
                     self.end_segment(log, seg)  # AOLS receives the measured values
@@ -358,12 +365,27 @@ class Trainer:
         It is measured after the first rollout, which fixes the scales its value is
         normalised by; that rollout has already moved the observation statistics, and
         the snapshot keeps them, so it replays as measured."""
+        self.offer_policy(INITIAL_SNAPSHOT, trained=False)
+
+    def warm_points(self, seg: Segment) -> list[int]:
+        return warm_member_points(seg.iterations, self.cfg.warm_members)
+
+    def offer_warm_policy(self, seg: Segment) -> None:
+        """``warm_members``: offer S the warm start as it is, part-way. Its replays play a
+        copy, so the training goes on as if nothing had been measured."""
+        k = self.warm_points(seg).index(self.segment_iteration) + 1
+        self.offer_policy(warm_snapshot(k), trained=True)
+
+    def offer_policy(self, name: str, trained: bool) -> None:
+        """Value the policy as it is by replays and offer it to S without exploring a
+        weight; save its snapshot if it entered."""
         raw = self.replayed_value()
         value = raw / self.fixed_scales
-        result = self.schedule.add_initial(raw, value)
+        weight = self.weight if trained else None
+        result = self.schedule.add_member(name, raw, value, weight)
         if result is not None and result.snapshot is not None:
-            self.save_policy(INITIAL_SNAPSHOT, raw, value, "eval", trained=False)
-            self.policy_source = INITIAL_SNAPSHOT  # the model is that policy as it stands
+            self.save_policy(name, raw, value, "eval", trained=trained)
+            self.policy_source = name  # the model is that policy as it stands
 
     def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
         training = self.measured_value()

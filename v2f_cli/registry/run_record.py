@@ -43,7 +43,8 @@ class CcsPolicy(BaseModel):
     """A policy AOLS kept in S: its snapshot, the raw values measured at its segment's
     end (mean undiscounted returns of the training episodes) and the weight it was
     trained under (on normalised objectives); None for the untrained policy that
-    ``initial_member`` offers S before any training."""
+    ``initial_member`` offers S before any training. ``warm_members``' snapshots
+    (warm1, ...) carry the preference weight the warm start trains under."""
 
     snapshot: str
     raw: list[float]
@@ -109,7 +110,9 @@ class RunSummary(BaseModel):
 #: refinement and trained on the CPU; from before segment-end replays AOLS got the
 #: training returns; from before these settings they started at log std 0 with the
 #: first phase; from before reuse_optimizer a switching segment got a fresh Adam; and
-#: the selection replayed 5 episodes per member until its count was recorded.
+#: the selection replayed 5 episodes per member until its count was recorded; S held
+#: no policy from before a run's training (initial_member) or part-way through its
+#: warm start (warm_members) until those settings were recorded.
 SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "engine": "sync",
     "reuse": "last",
@@ -121,6 +124,7 @@ SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "reuse_optimizer": "fresh",
     "select_episodes": 5,
     "initial_member": False,
+    "warm_members": 0,
 }
 
 

@@ -19,6 +19,7 @@ from v2f_cli.envs.presets import EnvPreset, get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM, CcsRecord, IormRecord
+from v2f_cli.learn.schedule import is_warm_snapshot
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.registry.run_record import RunRecord
@@ -166,6 +167,9 @@ def members_table(data: dict) -> Table:
     untrained = [m["snapshot"] for m in data["members"] if m["weight"] is None]
     if untrained:  # initial_member: measured before training, like a segment's end
         measured += f"; {', '.join(untrained)}: the untrained policy, before training"
+    part_way = [m["snapshot"] for m in data["members"] if is_warm_snapshot(m["snapshot"])]
+    if part_way:  # warm_members: the warm start part-way, measured as it went on
+        measured += f"; {', '.join(part_way)}: the warm start part-way, no weight explored"
     table.caption = (
         f"raw values measured at the segment's end (mean undiscounted returns {measured}); "
         "utility: what the run ranked by (held-out deterministic replays, or these values) "
