@@ -7,7 +7,8 @@ evaluated every run (it fills each run's eval cache). For every run it reads, fr
 the run folder only: the selected policy's env return (10 deterministic episodes from
 seed 0), the hypervolume and expected utility of its evaluated policies (as
 `v2f compare` computes them), the best Rfor among evaluated policies that survive
-(mean episode length >= 800), final Delta_r, and the wall time that the sweep record
+(mean episode length >= 800), final Delta_r, on Ant the walker of S (Rfor >= 1000)
+that costs least control, and the wall time that the sweep record
 (``runs/<dir>/sweeps/<id>.json``, or an older ``bench.reproduce`` results file) holds,
 else run.json's created-to-updated time; a sweep record's label names the cell (runs
 of several settings share one method label). Writes ``--out`` (JSON) and prints
@@ -36,6 +37,18 @@ from v2f_cli.registry.runs import list_runs
 from v2f_cli.report.front import FrontScale, front_quality, front_scale
 
 SURVIVES = 800
+WALKS = 1000  # the issue's walker: Rfor >= 1000 with mean episode length >= 800
+
+
+def cheapest_walker(preset, members: list[EvalResult]) -> dict | None:
+    """Ant: of S's walkers, the one that costs least control (the highest Rctrl), with
+    its Rfor; None where S holds no walker."""
+    ctrl, forward = preset.objective_index("ctrl"), preset.objective_index("forward")
+    walkers = [r for r in members if r.mean[forward] >= WALKS and r.length_mean >= SURVIVES]
+    if not walkers:
+        return None
+    best = max(walkers, key=lambda r: r.mean[ctrl])
+    return {"rctrl": best.mean[ctrl], "rfor": best.mean[forward], "policy": best.policy}
 
 
 def evaluations(folder, record, episodes: int, seed: int) -> dict[str, EvalResult]:
@@ -70,6 +83,7 @@ def run_figures(record, results: dict[str, EvalResult], scale: FrontScale) -> di
             "hypervolume": quality_ccs.hypervolume,
             "expected_utility": quality_ccs.expected_utility,
             "best_surviving_rfor": max(walking) if walking else None,
+            "cheapest_walker": cheapest_walker(preset, members) if forward is not None else None,
             "refined_from": refined.start,
         }
     return {
