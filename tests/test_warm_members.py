@@ -35,7 +35,8 @@ WARM = TINY | {
     "warm_share": 0.5,
     "steps": 2048,
 }
-PART_WAY = WARM | {"warm_members": 3}
+PART_WAY = WARM | {"warm_members": 3}  # joining S after the phases
+AT_ONCE = PART_WAY | {"warm_members_join": "at_once"}
 
 
 def test_the_points_are_evenly_spaced_before_the_end():
@@ -71,15 +72,16 @@ def ccs_records(folder) -> list[dict]:
     return [m.data for m in read_log(folder.log_path, [rec.TOPIC_CCS])]
 
 
-def test_the_warm_start_part_way_is_measured_by_replays_and_offered_to_s(tmp_path):
-    folder, trainer, result = train(PART_WAY, tmp_path)
+@pytest.mark.parametrize("settings", [PART_WAY, AT_ONCE], ids=["after_phases", "at_once"])
+def test_the_warm_start_part_way_is_measured_by_replays_and_offered_to_s(tmp_path, settings):
+    folder, trainer, result = train(settings, tmp_path)
     assert result.status == "finished"
     batch = trainer.cfg.batch_size
     record = folder.load()
     snapshots = [s for s in record.summary.snapshots if is_warm_snapshot(s)]
     assert snapshots, "the toy's warm start part-way entered S at least once"
     preset = get_preset("toy")
-    warm_weight = None
+    records = ccs_records(folder)
     for name in snapshots:
         k = int(name[4:])
         policy = load_snapshot(folder.policies / f"{name}.pt")
@@ -87,37 +89,70 @@ def test_the_warm_start_part_way_is_measured_by_replays_and_offered_to_s(tmp_pat
         assert policy.meta["measured_by"] == "eval"
         replay = run_episodes(preset, policy, 3, VALUE_SEED)
         assert policy.meta["measured_raw"] == np.mean([e.returns for e in replay], axis=0).tolist()
-        warm_weight = policy.meta["weight"]
-    # trained under the warm start's weight, and never an explored one: one /ccs
-    # record per segment (the warm start's end and 4 phase segments), as without them
-    records = ccs_records(folder)
-    assert len(records) == 5
-    assert warm_weight == records[0]["weight"]
-    assert all(not is_warm_snapshot(str(r["snapshot"])) for r in records)
+        # trained under the warm start's weight
+        assert policy.meta["weight"] == records[0]["weight"]
+    # never an explored weight: one segment record per segment (the warm start's end
+    # and 4 phase segments); after the phases, one more per part-way policy offered
+    segments = [r for r in records if r.get("offered") is None]
+    assert len(segments) == 5
+    assert all(not is_warm_snapshot(str(r["snapshot"])) for r in segments)
+    offered = [r for r in records if r.get("offered") is not None]
+    if settings is AT_ONCE:
+        assert offered == []
+    else:
+        assert [r["offered"] for r in offered] == ["warm1", "warm2", "warm3"]
+        assert records[-3:] == offered  # once the phases have ended
+        for r in offered:  # a snapshot only for those that entered
+            assert r["entered"] == (folder.policies / f"{r['offered']}.pt").is_file()
+            assert r["entered"] == (r["offered"] in snapshots)
     if any(is_warm_snapshot(m.snapshot) for m in record.summary.ccs):
-        caption = str(members_table(ccs_run_data(folder, record)).caption)
-        assert "the warm start part-way, no weight explored" in caption
+        data = ccs_run_data(folder, record)
+        assert "the warm start part-way, no weight explored" in str(members_table(data).caption)
 
 
-def test_the_warm_start_trains_as_without_them(tmp_path):
+@pytest.mark.parametrize("settings", [PART_WAY, AT_ONCE], ids=["after_phases", "at_once"])
+def test_the_warm_start_trains_as_without_them(tmp_path, settings):
     a, _, _ = train(WARM, tmp_path / "a")
-    b, _, _ = train(PART_WAY, tmp_path / "b")
+    b, _, _ = train(settings, tmp_path / "b")
 
-    def warm_start(folder):
+    def updates(folder, segments):
         log = log_without_timing(folder.log_path)
-        return [(t, d) for t, d in log if t == rec.TOPIC_UPDATE and d["segment"] == 0]
+        return [(t, d) for t, d in log if t == rec.TOPIC_UPDATE and d["segment"] in segments]
 
-    assert len(warm_start(a)) == 8
-    assert warm_start(a) == warm_start(b)
+    assert len(updates(a, {0})) == 8
+    assert updates(a, {0}) == updates(b, {0})
+    if settings is PART_WAY:  # and so do the phases, which see S as without them
+        assert updates(a, range(5)) == updates(b, range(5))
+        segments = [r for r in ccs_records(b) if r.get("offered") is None]
+        assert ccs_records(a) == segments
 
 
-def test_runs_with_warm_members_are_seeded_and_resume_exactly(tmp_path):
-    assert_seeded_and_resumes(PART_WAY, tmp_path, stops=(2, 3, 9))
+def test_after_the_phases_they_join_before_the_refinement_starts(tmp_path):
+    refine = {"refine_share": 0.25, "steps": 2560}  # 20 iterations: the last 5 refine
+    a, _, _ = train(WARM | refine, tmp_path / "a")
+    b, _, _ = train(PART_WAY | refine, tmp_path / "b")
+    log = log_without_timing(b.log_path)
+    refine_steps = [d["step"] for t, d in log if t == rec.TOPIC_UPDATE and d["segment"] == 5]
+    offered = [r for r in ccs_records(b) if r.get("offered") is not None]
+    assert len(offered) == 3 and len(refine_steps) == 5
+    assert all(r["step"] < min(refine_steps) for r in offered)
+    phases = [(t, d) for t, d in log_without_timing(a.log_path) if t == rec.TOPIC_UPDATE]
+    assert phases[:15] == [(t, d) for t, d in log if t == rec.TOPIC_UPDATE][:15]
+
+
+@pytest.mark.parametrize(
+    ("settings", "stops"),
+    [(PART_WAY, (3, 9, 15)), (AT_ONCE, (2, 3, 9))],
+    ids=["after_phases", "at_once"],
+)
+def test_runs_with_warm_members_are_seeded_and_resume_exactly(tmp_path, settings, stops):
+    assert_seeded_and_resumes(settings, tmp_path, stops=stops)
 
 
 def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     preset = get_preset("toy")
     assert "(warm members 3)" in method_of("ppo-ccs").label(build_config(PART_WAY), preset)
+    assert "(warm members 3 at once)" in method_of("ppo-ccs").label(build_config(AT_ONCE), preset)
     assert "warm members" not in method_of("ppo-ccs").label(build_config(WARM), preset)
     for wrong in (
         TINY | {"warm_members": 2},  # training values

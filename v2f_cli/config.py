@@ -161,6 +161,15 @@ class TrainConfig(BaseModel):
             "weight: only candidates for S, no evidence for the bound."
         ),
     )
+    warm_members_join: Literal["after_phases", "at_once"] = Field(
+        "after_phases",
+        description=(
+            "When warm_members' policies join S: after_phases (measured as the warm start "
+            "goes on, offered to S once the phases have ended, so the phases and the "
+            "refinement train as without them) or at_once (offered as measured, so a phase "
+            "may start from one: more members, a lower selected return where measured)."
+        ),
+    )
     hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
     log_std_init: float = Field(
         -1.0,

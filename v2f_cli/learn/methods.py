@@ -67,7 +67,8 @@ class PPOCCS:
         elif cfg.initial_member != INITIAL_MEMBER_DEFAULT:  # with replayed values only
             label += " (init in S)" if cfg.initial_member else " (no init)"
         if cfg.warm_members:
-            label += f" (warm members {cfg.warm_members})"
+            at_once = " at once" if cfg.warm_members_join == "at_once" else ""
+            label += f" (warm members {cfg.warm_members}{at_once})"
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
         if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"

@@ -85,6 +85,9 @@ class CcsRecord(Record, AolsSummary):
     training_raw: list[float] | None = None
     entered: bool
     snapshot: str | None
+    # A policy offered to S without a segment of its own (warm_members joining after
+    # the phases: "warm1", ...); None for a segment's end.
+    offered: str | None = None
     # Narrows AolsSummary's members: the label is the learner's policy (pydantic
     # validates it as such; mypy sees an override of the base's field type).
     members: list[CcsRecordMember]  # type: ignore[assignment]

@@ -137,6 +137,9 @@ class Trainer:
         # after that), and the member it started from; None without a refinement.
         self.ranking: list[CcsMember] | None = None
         self.refined_from: str | None = None
+        # warm_members joining after the phases: the part-way policies measured (and
+        # saved) as the warm start went on, offered to S once the phases have ended.
+        self.waiting: list[dict] = []
 
     # ---- Algorithm 3 ----------------------------------------------------------------
 
@@ -154,6 +157,7 @@ class Trainer:
                 if self.iteration == 0 and self.cfg.initial_member:
                     self.offer_initial_policy()  # S starts with the untrained policy
                 if seg.refine:  # refine_share: the selected member, under --prefer
+                    self.offer_waiting(log)  # the phases have ended
                     self.continue_from(self.refine_start())
                 else:
                     self.continue_from(self.schedule.start_policy(self.weight))  # --reuse
@@ -195,7 +199,7 @@ class Trainer:
                     return TrainResult("interrupted")
                 if segment_done:
                     break
-        return self.finish()
+        return self.finish(log)
 
     def start_segment(self, seg: Segment) -> np.ndarray:
         """The schedule's weight for ``seg``. Weights act on normalised objectives, so
@@ -371,10 +375,59 @@ class Trainer:
         return warm_member_points(seg.iterations, self.cfg.warm_members)
 
     def offer_warm_policy(self, seg: Segment) -> None:
-        """``warm_members``: offer S the warm start as it is, part-way. Its replays play a
-        copy, so the training goes on as if nothing had been measured."""
-        k = self.warm_points(seg).index(self.segment_iteration) + 1
-        self.offer_policy(warm_snapshot(k), trained=True)
+        """``warm_members``: measure the warm start as it is, part-way, and offer it to S
+        now (``at_once``) or once the phases have ended (``after_phases``: saved now, so
+        the phases and the refinement train as without it). Its replays play a copy, so
+        the training goes on as if nothing had been measured."""
+        name = warm_snapshot(self.warm_points(seg).index(self.segment_iteration) + 1)
+        if self.cfg.warm_members_join == "at_once":
+            self.offer_policy(name, trained=True)
+            return
+        raw = self.replayed_value()
+        value = raw / self.fixed_scales
+        self.save_policy(name, raw, value, "eval")
+        self.waiting.append(
+            {
+                "name": name,
+                "raw": raw.tolist(),
+                "value": value.tolist(),
+                "weight": self.weight.tolist(),
+            }
+        )
+
+    def offer_waiting(self, log: RunLogWriter) -> None:
+        """Offer S the part-way policies that waited for the phases to end, each with a
+        ``/ccs`` record (``offered``); the snapshot of one that did not enter goes."""
+        for policy in self.waiting:
+            name, raw, value = (
+                policy["name"],
+                np.asarray(policy["raw"]),
+                np.asarray(policy["value"]),
+            )
+            result = self.schedule.add_member(name, raw, value, np.asarray(policy["weight"]))
+            if result is None:
+                continue
+            if result.snapshot is None:
+                self.snapshots.remove(name)
+                (self.folder.policies / f"{name}.pt").unlink(missing_ok=True)
+            log.write(
+                rec.TOPIC_CCS,
+                rec.CcsRecord(
+                    **result.summary.model_dump(),
+                    step=self.step,
+                    phase=0,
+                    segment=0,
+                    episodes=self.episodes,
+                    weight=policy["weight"],
+                    measured=policy["value"],
+                    measured_raw=policy["raw"],
+                    measured_by="eval",
+                    entered=result.snapshot is not None,
+                    snapshot=result.snapshot,
+                    offered=name,
+                ),
+            )
+        self.waiting = []
 
     def offer_policy(self, name: str, trained: bool) -> None:
         """Value the policy as it is by replays and offer it to S without exploring a
@@ -470,7 +523,8 @@ class Trainer:
 
     # ---- the end: final policy and the selected one ----------------------------------
 
-    def finish(self) -> TrainResult:
+    def finish(self, log: RunLogWriter) -> TrainResult:
+        self.offer_waiting(log)  # without a refinement, the phases end here
         final_raw = self.measured_value()
         self.save_policy("final", final_raw, None)
         front = self.schedule.front()
@@ -539,6 +593,7 @@ class Trainer:
             "policy_source": self.policy_source,
             "ranking": None if self.ranking is None else [m.model_dump() for m in self.ranking],
             "refined_from": self.refined_from,
+            "waiting": self.waiting,
         }
         save_checkpoint(self.folder.last_checkpoint, tensors, meta)
         self.record_progress()
@@ -583,3 +638,4 @@ class Trainer:
         ranking = meta.get("ranking")
         self.ranking = None if ranking is None else [CcsMember(**m) for m in ranking]
         self.refined_from = meta.get("refined_from")
+        self.waiting = meta.get("waiting", [])

@@ -125,6 +125,7 @@ SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "select_episodes": 5,
     "initial_member": False,
     "warm_members": 0,
+    "warm_members_join": "at_once",
 }
 
 

@@ -105,6 +105,7 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
                     "measured_raw",
                     "entered",
                     "snapshot",
+                    "offered",
                     "delta_max",
                     "delta_r",
                 }
@@ -202,12 +203,16 @@ def history_table(data: dict) -> Table:
             str(h["episodes"]),
             str(h["step"]),
             str(h["phase"]),
-            str(h["segment"]),
+            str(h["segment"]) if h.get("offered") is None else f"{h['segment']} ({h['offered']})",
             _vec(h["weight"]),
             h["snapshot"] or "no",
             _num(h["delta_r"]),
         )
-    table.caption = "inf: the optimistic bound is still unbounded"
+    table.caption = "inf: the optimistic bound is still unbounded" + (
+        "; segment (warmK): the warm start's policy part-way, offered once the phases ended"
+        if any(h.get("offered") for h in data["history"])
+        else ""
+    )
     return table
 
 
