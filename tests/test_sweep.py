@@ -304,7 +304,7 @@ def test_the_benchmark_sweep_files_are_valid():
             if trial.config().algo == "ppo-ccs":
                 named = {"warm_share", "select_episodes", "value_by"}
                 if trial.config().value_by == "eval":
-                    named.add("initial_member")
+                    named |= {"initial_member", "warm_members"}
                 if trial.config().warm_members:
                     named.add("warm_members_join")
                 assert named <= set(trial.settings), (path, trial)

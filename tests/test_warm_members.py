@@ -34,6 +34,7 @@ WARM = TINY | {
     "initial_member": False,
     "warm_share": 0.5,
     "steps": 2048,
+    "warm_members": 0,
 }
 PART_WAY = WARM | {"warm_members": 3}  # joining S after the phases
 AT_ONCE = PART_WAY | {"warm_members_join": "at_once"}
@@ -151,9 +152,20 @@ def test_runs_with_warm_members_are_seeded_and_resume_exactly(tmp_path, settings
 
 def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     preset = get_preset("toy")
-    assert "(warm members 3)" in method_of("ppo-ccs").label(build_config(PART_WAY), preset)
-    assert "(warm members 3 at once)" in method_of("ppo-ccs").label(build_config(AT_ONCE), preset)
-    assert "warm members" not in method_of("ppo-ccs").label(build_config(WARM), preset)
+
+    def label(settings):
+        return method_of("ppo-ccs").label(build_config(settings), preset)
+
+    assert "warm members" not in label(PART_WAY)  # the defaults
+    assert "(warm members at once)" in label(AT_ONCE)
+    assert "(no warm members)" in label(WARM)
+    assert "(warm members 2)" in label(WARM | {"warm_members": 2})
+    assert "(warm members 2 at once)" in label(AT_ONCE | {"warm_members": 2})
+    # the default, and left out where it cannot be: training values, no warm start, PPO
+    assert build_config({"env": "toy"}).warm_members == 3
+    assert build_config(TINY).warm_members == 0
+    assert build_config({"env": "toy", "warm_share": 0.0}).warm_members == 0
+    assert build_config({"env": "toy", "algo": "ppo"}).warm_members == 0
     for wrong in (
         TINY | {"warm_members": 2},  # training values
         WARM | {"warm_members": 2, "warm_share": 0.0},  # no warm start

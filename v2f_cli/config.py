@@ -150,7 +150,7 @@ class TrainConfig(BaseModel):
         ),
     )
     warm_members: int = Field(
-        0,
+        3,
         ge=0,
         description=(
             "PPO_CCS with value_by = eval and a warm start: offer S the warm start's "
@@ -158,7 +158,8 @@ class TrainConfig(BaseModel):
             "replays like a segment's end (snapshots warm1, warm2, ...). Part-way, a "
             "runner is slower and cheaper, a trade-off between the stander and the "
             "runner that the phases' few iterations do not reach. They explore no "
-            "weight: only candidates for S, no evidence for the bound."
+            "weight: only candidates for S, no evidence for the bound. 0 leaves them out "
+            "(and is the value without replayed values or a warm start)."
         ),
     )
     warm_members_join: Literal["after_phases", "at_once"] = Field(
@@ -342,9 +343,12 @@ class TrainConfig(BaseModel):
         if self.warm_members and (
             self.algo != "ppo-ccs" or self.value_by != "eval" or self.warm_share == 0
         ):
-            raise ValueError(
-                "warm_members is for --algo ppo-ccs with value_by = eval and warm_share > 0"
-            )
+            # only replays value a policy part-way, and only a warm start has one
+            if "warm_members" in self.model_fields_set:
+                raise ValueError(
+                    "warm_members is for --algo ppo-ccs with value_by = eval and warm_share > 0"
+                )
+            self.warm_members = 0  # the default is for PPO_CCS's replayed warm start
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self

@@ -66,9 +66,8 @@ class PPOCCS:
             label += f" (value {cfg.value_by})"
         elif cfg.initial_member != INITIAL_MEMBER_DEFAULT:  # with replayed values only
             label += " (init in S)" if cfg.initial_member else " (no init)"
-        if cfg.warm_members:
-            at_once = " at once" if cfg.warm_members_join == "at_once" else ""
-            label += f" (warm members {cfg.warm_members}{at_once})"
+        if cfg.value_by == "eval" and cfg.warm_share > 0:  # where they can be
+            label += warm_members_label(cfg)
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
         if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"
@@ -111,12 +110,22 @@ class PPOCCS:
         )
 
 
+def warm_members_label(cfg: TrainConfig) -> str:
+    """What a label says of ``warm_members``: nothing at the defaults."""
+    if cfg.warm_members == 0:
+        return " (no warm members)" if WARM_MEMBERS_DEFAULT else ""
+    count = "" if cfg.warm_members == WARM_MEMBERS_DEFAULT else f" {cfg.warm_members}"
+    join = " at once" if cfg.warm_members_join == "at_once" else ""
+    return f" (warm members{count}{join})" if count or join else ""
+
+
 #: The defaults a PPO_CCS label leaves unsaid.
 WARM_DEFAULT = TrainConfig.model_fields["warm_share"].default
 REFINE_DEFAULT = TrainConfig.model_fields["refine_share"].default
 REUSE_OPTIMIZER_DEFAULT = TrainConfig.model_fields["reuse_optimizer"].default
 VALUE_BY_DEFAULT = TrainConfig.model_fields["value_by"].default
 INITIAL_MEMBER_DEFAULT = TrainConfig.model_fields["initial_member"].default
+WARM_MEMBERS_DEFAULT = TrainConfig.model_fields["warm_members"].default
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}
 
