@@ -173,6 +173,8 @@ def test_a_pipelined_run_is_reproducible_and_records_its_engine(tmp_path):
         "checkpoint_every": 1,
         "engine": "envpool-async",
         "ppo": {"num_minibatches": 2, "epochs": 1},
+        "value_episodes": 1,  # an untrained Ant stands 1000 steps per replay
+        "select_episodes": 1,
     }
     a, trainer, result = train(tiny, tmp_path / "a")
     assert result.status == "finished"

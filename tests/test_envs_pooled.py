@@ -131,6 +131,8 @@ ANT_TINY = {
     "segments_per_phase": 1,
     "checkpoint_every": 1,
     "ppo": {"num_minibatches": 2, "epochs": 1},
+    "value_episodes": 1,  # an untrained Ant stands 1000 steps per replay
+    "select_episodes": 1,
 }
 
 

@@ -149,6 +149,7 @@ TINY_PIXELS = {
     "num_steps": 64,
     "segments_per_phase": 1,
     "select_episodes": 1,
+    "value_episodes": 1,  # each replay renders its frames
     "checkpoint_every": 1,
     "ppo": {"num_minibatches": 2, "epochs": 1},
 }
