@@ -49,6 +49,13 @@ def train(settings: dict, runs_dir, stop_after: int | None = None):
     return folder, trainer, result
 
 
+def ccs_records(folder) -> list[dict]:
+    """The ``/ccs`` records of a run's log, as data."""
+    from v2f_cli.learn.records import TOPIC_CCS
+
+    return [m.data for m in read_log(folder.log_path, [TOPIC_CCS])]
+
+
 def log_without_timing(path) -> list[tuple[str, dict]]:
     out = []
     for m in read_log(path):

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from learner_helpers import TINY, assert_seeded_and_resumes, log_without_timing, train
+from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, log_without_timing, train
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
@@ -19,15 +19,10 @@ from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
 from v2f_cli.learn.selection import VALUE_SEED
 from v2f_cli.learn.snapshots import load_snapshot
-from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.report.ccs_report import ccs_run_data, members_table
 
 EVAL = TINY | {"value_by": "eval", "value_episodes": 3, "initial_member": False}
 INIT = EVAL | {"initial_member": True}
-
-
-def ccs_records(folder) -> list[dict]:
-    return [m.data for m in read_log(folder.log_path, [rec.TOPIC_CCS])]
 
 
 def test_the_untrained_policy_is_measured_by_replays_and_joins_s_unexplored(tmp_path):

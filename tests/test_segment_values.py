@@ -5,7 +5,7 @@ seeded and resumable."""
 from __future__ import annotations
 
 import numpy as np
-from learner_helpers import TINY, assert_seeded_and_resumes, log_without_timing, train
+from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, log_without_timing, train
 
 from v2f_cli.config import build_config
 from v2f_cli.envs.presets import get_preset
@@ -14,14 +14,9 @@ from v2f_cli.learn.evaluate import run_episodes
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.selection import VALUE_SEED
 from v2f_cli.learn.snapshots import load_snapshot
-from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.report.ccs_report import ccs_run_data, members_table
 
 EVAL = TINY | {"value_by": "eval", "value_episodes": 3, "initial_member": False}
-
-
-def ccs_records(folder) -> list[dict]:
-    return [m.data for m in read_log(folder.log_path, [rec.TOPIC_CCS])]
 
 
 def test_eval_values_are_the_replays_of_each_segments_snapshot(tmp_path):

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from learner_helpers import TINY, assert_seeded_and_resumes, log_without_timing, train
+from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, log_without_timing, train
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
@@ -24,7 +24,6 @@ from v2f_cli.learn.schedule import (
 )
 from v2f_cli.learn.selection import VALUE_SEED
 from v2f_cli.learn.snapshots import load_snapshot
-from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.report.ccs_report import ccs_run_data, members_table
 
 # 16 iterations of 128 steps: a warm start of 8, then 4 phase segments of 2
@@ -67,10 +66,6 @@ def test_a_part_way_member_joins_s_without_exploring_a_weight():
     assert schedule.start_policy(np.array([0.0, 1.0])) == "warm1"
     # a dominated one does not enter
     assert schedule.add_member("warm2", part_way - 1, part_way - 1, None).snapshot is None
-
-
-def ccs_records(folder) -> list[dict]:
-    return [m.data for m in read_log(folder.log_path, [rec.TOPIC_CCS])]
 
 
 @pytest.mark.parametrize("settings", [PART_WAY, AT_ONCE], ids=["after_phases", "at_once"])

@@ -383,28 +383,19 @@ class Trainer:
         if self.cfg.warm_members_join == "at_once":
             self.offer_policy(name, trained=True)
             return
-        raw = self.replayed_value()
-        value = raw / self.fixed_scales
+        raw, value = self.measure_policy()
         self.save_policy(name, raw, value, "eval")
-        self.waiting.append(
-            {
-                "name": name,
-                "raw": raw.tolist(),
-                "value": value.tolist(),
-                "weight": self.weight.tolist(),
-            }
-        )
+        self.waiting.append({"name": name, "raw": raw.tolist(), "weight": self.weight.tolist()})
 
     def offer_waiting(self, log: RunLogWriter) -> None:
         """Offer S the part-way policies that waited for the phases to end, each with a
-        ``/ccs`` record (``offered``); the snapshot of one that did not enter goes."""
+        ``/ccs`` record (``offered``) in the warm start's place; the snapshot of one that
+        did not enter goes."""
+        warm = self.segments[0]
         for policy in self.waiting:
-            name, raw, value = (
-                policy["name"],
-                np.asarray(policy["raw"]),
-                np.asarray(policy["value"]),
-            )
-            result = self.schedule.add_member(name, raw, value, np.asarray(policy["weight"]))
+            name, raw, weight = policy["name"], np.asarray(policy["raw"]), policy["weight"]
+            value = raw / self.fixed_scales
+            result = self.schedule.add_member(name, raw, value, np.asarray(weight))
             if result is None:
                 continue
             if result.snapshot is None:
@@ -415,12 +406,12 @@ class Trainer:
                 rec.CcsRecord(
                     **result.summary.model_dump(),
                     step=self.step,
-                    phase=0,
-                    segment=0,
+                    phase=warm.phase,
+                    segment=warm.index,
                     episodes=self.episodes,
-                    weight=policy["weight"],
-                    measured=policy["value"],
-                    measured_raw=policy["raw"],
+                    weight=weight,
+                    measured=value.tolist(),
+                    measured_raw=raw.tolist(),
                     measured_by="eval",
                     entered=result.snapshot is not None,
                     snapshot=result.snapshot,
@@ -429,11 +420,15 @@ class Trainer:
             )
         self.waiting = []
 
+    def measure_policy(self) -> tuple[np.ndarray, np.ndarray]:
+        """The policy as it is, by replays: raw values and normalised ones."""
+        raw = self.replayed_value()
+        return raw, raw / self.fixed_scales
+
     def offer_policy(self, name: str, trained: bool) -> None:
         """Value the policy as it is by replays and offer it to S without exploring a
         weight; save its snapshot if it entered."""
-        raw = self.replayed_value()
-        value = raw / self.fixed_scales
+        raw, value = self.measure_policy()
         weight = self.weight if trained else None
         result = self.schedule.add_member(name, raw, value, weight)
         if result is not None and result.snapshot is not None:
