@@ -32,9 +32,12 @@ def test_json_is_the_log_and_the_record(runs):
         assert shown["utility"] == pytest.approx(kept["utility"])
         assert shown["selected"] == (kept["snapshot"] == summary["selected"])
         assert (root / ccs / "policies" / f"{shown['snapshot']}.pt").is_file()
-    last = logged[-1]
-    for key in ("corner_weights", "improvements", "marginal_weight", "delta_max", "delta_r"):
-        assert data[key] == last[key]
+    # a finished run's bound: over the whole simplex, as its summary keeps it
+    final = summary["final_bound"]
+    for key in ("corner_weights", "improvements", "marginal_weight", "converged"):
+        assert data[key] == final[key]
+    assert (data["delta_max"], data["delta_r"]) == (summary["delta_max"], summary["delta_r"])
+    assert data["bound_over"] == "simplex"
     assert [h["delta_r"] for h in data["history"]] == [d["delta_r"] for d in logged]
     assert [h["episodes"] for h in data["history"]] == [d["episodes"] for d in logged]
     assert np.all(np.diff([h["episodes"] for h in data["history"]]) >= 0)
@@ -53,6 +56,24 @@ def test_json_is_the_log_and_the_record(runs):
     z = (means - np.asarray(front["scale"]["reference"])) / np.asarray(front["scale"]["span"])
     assert front["hypervolume"] == pytest.approx(hypervolume(z, np.zeros(2)))
     assert front["expected_utility"] == pytest.approx(expected_utility(z, eum_weights(2, 100, 0)))
+
+
+def test_a_run_recorded_before_the_final_bound_shows_its_last_record(runs, tmp_path):
+    """Runs from before final_bound kept the last phase's region's Delta in their summary;
+    the report shows the last record's corners and says which weights they cover."""
+    root, ccs, _ = runs
+    folder = RunFolder(root / ccs)
+    record = folder.load()
+    record.summary.final_bound = None
+    last = [m.data for m in read_log(folder.log_path, [TOPIC_CCS])][-1]
+    from v2f_cli.report.ccs_report import ccs_run_data, corners_table, summary_lines
+
+    data = ccs_run_data(folder, record)
+    for key in ("corner_weights", "improvements", "marginal_weight", "delta_max", "delta_r"):
+        assert data[key] == last[key]
+    assert data["bound_over"] == "region"
+    assert "inside its phase's region" in str(corners_table(data).title)
+    assert summary_lines(data)[0].startswith("at the last record, inside its phase's region")
 
 
 def test_table_and_plot(runs, tmp_path):

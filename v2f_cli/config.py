@@ -238,6 +238,19 @@ class TrainConfig(BaseModel):
             "(1: each phase once, as in the paper)."
         ),
     )
+    close_segments: int = Field(
+        0,
+        ge=0,
+        description=(
+            "PPO_CCS: one-iteration segments once the phases have ended, each at AOLS's "
+            "marginal weight over the whole simplex rather than inside a phase's region, "
+            "from the member of S best there (reuse best); their iterations come out of "
+            "the refinement's share (the phases' without a refinement). A later phase's "
+            "members can open the bound at a weight an earlier phase trained under or "
+            "never reached (between the stander and the walkers), and no phase goes back "
+            "there."
+        ),
+    )
     reuse: Reuse = Field(
         "best",
         description=(
@@ -349,6 +362,13 @@ class TrainConfig(BaseModel):
                     "warm_members is for --algo ppo-ccs with value_by = eval and warm_share > 0"
                 )
             self.warm_members = 0  # the default is for PPO_CCS's replayed warm start
+        if self.close_segments and (self.algo != "ppo-ccs" or self.weights == "fixed"):
+            # only AOLS proposes a weight to close on
+            if "close_segments" in self.model_fields_set:
+                raise ValueError(
+                    "close_segments is for --algo ppo-ccs with --weights marginal or corner"
+                )
+            self.close_segments = 0
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self

@@ -67,8 +67,9 @@ def summary_table(record, folder_path) -> Table:
             table.add_row(
                 f"  {m.snapshot}{mark}", f"returns {_fmt(m.raw)}  w {w}  U {m.utility:.2f}"
             )
-        if s.delta_r is not None:
-            table.add_row("final Delta_r", f"{s.delta_r:.4f}")
+        if s.delta_r is not None:  # over the whole simplex since final_bound exists
+            scope = " (whole simplex)" if s.final_bound is not None else ""
+            table.add_row(f"final Delta_r{scope}", f"{s.delta_r:.4f}")
     if s.refined is not None:
         r = s.refined
         mark = " (selected)" if r.snapshot == s.selected else ""

@@ -10,7 +10,9 @@ loop for every method; the method is the schedule:
   the env's own reward, which is w proportional to the objective scales);
 * :class:`AolsSchedule`, PPO_CCS: one phase per objective, each a run of
   ``segments_per_phase`` segments; AOLS sets row i of the IORM W inside R_i at
-  each segment start and adds the measured vector to S at its end. With
+  each segment start and adds the measured vector to S at its end. Once the
+  phases have ended AOLS looks at the whole simplex: ``close_segments`` train at
+  its marginal weight there, and the run's final Delta_r bounds all of it. With
   ``refine_share`` a last segment trains the selected member under the user's
   preference (:func:`refine_weight`), outside AOLS.
 
@@ -28,7 +30,7 @@ import numpy as np
 from v2f_cli.ccs.aols import AOLS, AolsSummary
 from v2f_cli.ccs.region import dominance_region
 from v2f_cli.config import Reuse, WeightMode
-from v2f_cli.registry.run_record import CcsPolicy
+from v2f_cli.registry.run_record import CcsPolicy, FinalBound
 
 #: The snapshot of the untrained policy that ``initial_member`` offers S.
 INITIAL_SNAPSHOT = "init"
@@ -72,6 +74,9 @@ class Segment:
     #: The warm start (``warm_share``): the first segment, under the --prefer weight;
     #: its value is offered to S like a phase segment's.
     warm: bool = False
+    #: A closing segment (``close_segments``): after the phases, at AOLS's marginal
+    #: weight over the whole simplex.
+    close: bool = False
 
 
 @dataclass(frozen=True)
@@ -90,6 +95,7 @@ class Front:
     W: np.ndarray | None = None
     delta_max: float | None = None
     delta_r: float | None = None
+    bound: FinalBound | None = None  # the corners behind the deltas
 
 
 class WeightSchedule(Protocol):
@@ -108,6 +114,10 @@ class WeightSchedule(Protocol):
     def start_policy(self, weight: np.ndarray) -> str | None:
         """The snapshot a segment under ``weight`` starts from, or None: go on from the
         policy as it is (policy reuse, ``--reuse``)."""
+        ...
+
+    def end_phases(self) -> None:
+        """The phases have ended: from now on the CCS's bound covers the whole simplex."""
         ...
 
     def end_segment(
@@ -164,10 +174,13 @@ def plan_segments(
     refine_share: float = 0.0,
     rounds: int = 1,
     warm_share: float = 0.0,
+    close_segments: int = 0,
 ) -> list[Segment]:
     """The warm-start segment (``warm_share`` of the iterations), the phases' segments,
-    then the refinement segment (``refine_share``). Each share is rounded and gives at
-    least one iteration when positive; the phases keep at least one.
+    the closing segments, then the refinement segment (``refine_share``). Each share is
+    rounded and gives at least one iteration when positive; the phases keep at least one.
+    The ``close_segments`` are one iteration each, taken from the refinement (the phases
+    without one), which keeps at least one: fewer where it has too few.
 
     With ``rounds`` > 1 each objective's segments are dealt over that many passes
     through ``order`` (its first segments in the first pass, and so on), so a region
@@ -179,6 +192,12 @@ def plan_segments(
     """
     warm = _share_iterations(total_iterations, warm_share, keep=1)
     refine = _share_iterations(total_iterations, refine_share, keep=1 + warm)
+    phases = total_iterations - warm - refine
+    close = min(close_segments, max(refine or phases, 1) - 1)
+    if refine:
+        refine -= close
+    else:
+        phases -= close
     first = 1 if warm else 0
     segments: list[Segment] = []
     if warm:
@@ -186,7 +205,7 @@ def plan_segments(
     # Each phase's segments, cut into ``rounds`` consecutive runs (fewer when it has
     # fewer segments than rounds: it then sits out the last passes).
     visits = []
-    for iters in phase_iterations(total_iterations - warm - refine, shares):
+    for iters in phase_iterations(phases, shares):
         lengths = split_evenly(iters, segments_per_phase)
         ends = np.cumsum([0, *split_evenly(len(lengths), rounds)])
         visits.append([lengths[a:b] for a, b in zip(ends[:-1], ends[1:], strict=True)])
@@ -195,8 +214,11 @@ def plan_segments(
             for n in runs[r] if r < len(runs) else []:
                 phase = first + r * len(order) + k
                 segments.append(Segment(phase, objective, len(segments), n))
+    after = first + rounds * len(order)
+    for _ in range(close):
+        segments.append(Segment(after, -1, len(segments), 1, close=True))
     if refine:
-        phase = first + rounds * len(order)
+        phase = after + (1 if close else 0)
         segments.append(Segment(phase, -1, len(segments), refine, refine=True))
     return segments
 
@@ -244,6 +266,9 @@ class FixedWeight:
 
     def start_policy(self, weight: np.ndarray) -> None:
         return None
+
+    def end_phases(self) -> None:
+        pass
 
     def end_segment(self, seg, weight, raw, value) -> None:
         return None
@@ -304,6 +329,8 @@ class AolsSchedule:
     def describe(self, seg: Segment) -> str:
         if seg.refine:
             return "refine"
+        if seg.close:
+            return "close"
         return "prefer" if seg.warm else self.names[seg.objective]
 
     def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
@@ -314,6 +341,8 @@ class AolsSchedule:
             if self.preference is None:
                 raise ValueError("a warm-start or refinement segment needs the preference")
             return refine_weight(self.preference, scales)
+        if seg.close:
+            return self.closing_weight(scales)
         i = seg.objective
         if self.mode == "fixed":
             return self.W[i].copy()
@@ -322,6 +351,27 @@ class AolsSchedule:
         if w is not None:
             self.W[i] = w
         return self.W[i].copy()
+
+    def closing_weight(self, scales: np.ndarray) -> np.ndarray:
+        """A closing segment's weight: AOLS's next over the whole simplex (the marginal
+        weight, or in corner mode the corner explored least recently); once AOLS has
+        converged, the marginal weight all the same (its improvement is epsilon), and
+        with S empty the preference's."""
+        self.end_phases()
+        w = self.aols.next_weight()
+        if w is None:
+            w = self.aols.marginal_weight
+        if w is None:
+            if self.preference is None:
+                raise ValueError("a closing segment with S empty needs the preference")
+            w = refine_weight(self.preference, scales)
+        return w
+
+    def end_phases(self) -> None:
+        """AOLS over the whole simplex from now on: S is the partial CCS of all of it, so
+        the run's final Delta_r, corners and marginal weight are the simplex's, not the
+        last phase's region's."""
+        self.aols.set_region(None)
 
     def start_policy(self, weight: np.ndarray) -> str | None:
         """``best``: the member of S with the highest w.V (normalised values; the first
@@ -378,7 +428,13 @@ class AolsSchedule:
     def front(self) -> Front:
         members = [CcsPolicy.model_validate(m.label) for m in self.aols.members]
         s = self.aols.summary()
-        return Front(members, self.W.copy(), s.delta_max, s.delta_r)
+        bound = FinalBound(
+            corner_weights=s.corner_weights,
+            improvements=s.improvements,
+            marginal_weight=s.marginal_weight,
+            converged=s.converged,
+        )
+        return Front(members, self.W.copy(), s.delta_max, s.delta_r, bound)
 
     def state_dict(self) -> dict:
         return {"W": self.W.tolist(), "aols": self.aols.to_dict()}

@@ -153,11 +153,12 @@ class Trainer:
             self.collector.start(self.cfg.seed)
         for seg in self.segments[self.segment_index :]:
             if self.segment_iteration == 0:
+                if seg.refine or seg.close:
+                    self.end_phases(log)  # S, its bound and the waiting policies
                 self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
                 if self.iteration == 0 and self.cfg.initial_member:
                     self.offer_initial_policy()  # S starts with the untrained policy
                 if seg.refine:  # refine_share: the selected member, under --prefer
-                    self.offer_waiting(log)  # the phases have ended
                     self.continue_from(self.refine_start())
                 else:
                     self.continue_from(self.schedule.start_policy(self.weight))  # --reuse
@@ -328,7 +329,7 @@ class Trainer:
             ),
         )
         W = self.schedule.iorm()
-        if W is not None and not (seg.refine or seg.warm):  # these set no row of W
+        if W is not None and not (seg.refine or seg.warm or seg.close):  # no row of W
             log.write(
                 rec.TOPIC_IORM,
                 rec.IormRecord(step=self.step, phase=seg.phase, row=seg.objective, W=W.tolist()),
@@ -386,6 +387,13 @@ class Trainer:
         raw, value = self.measure_policy()
         self.save_policy(name, raw, value, "eval")
         self.waiting.append({"name": name, "raw": raw.tolist(), "weight": self.weight.tolist()})
+
+    def end_phases(self, log: RunLogWriter) -> None:
+        """The phases have ended: AOLS's bound covers the whole simplex from now on (S is
+        the partial CCS of all of it), and the part-way policies that waited join S.
+        Again at a later segment or the finish it changes nothing."""
+        self.schedule.end_phases()
+        self.offer_waiting(log)
 
     def offer_waiting(self, log: RunLogWriter) -> None:
         """Offer S the part-way policies that waited for the phases to end, each with a
@@ -519,7 +527,7 @@ class Trainer:
     # ---- the end: final policy and the selected one ----------------------------------
 
     def finish(self, log: RunLogWriter) -> TrainResult:
-        self.offer_waiting(log)  # without a refinement, the phases end here
+        self.end_phases(log)  # without a refinement or closing segments, they end here
         final_raw = self.measured_value()
         self.save_policy("final", final_raw, None)
         front = self.schedule.front()
@@ -538,6 +546,7 @@ class Trainer:
             W=None if front.W is None else front.W.tolist(),
             delta_max=front.delta_max,
             delta_r=front.delta_r,
+            final_bound=front.bound,
         )
         return TrainResult("finished", summary)
 

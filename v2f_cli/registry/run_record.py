@@ -72,6 +72,17 @@ class RefinedPolicy(CcsMember):
     steps: int = Field(description="Env steps the refinement trained for.")
 
 
+class FinalBound(BaseModel):
+    """AOLS's corners when the run ended, over the whole simplex (the deltas are the
+    summary's): S is the partial CCS of all of it, whatever region the last phase
+    proposed weights in."""
+
+    corner_weights: list[list[float]]
+    improvements: list[float | None] = Field(description="At each corner; None: infinite.")
+    marginal_weight: list[float] | None
+    converged: bool
+
+
 class RunSummary(BaseModel):
     """What a finished (or stopped) run produced. Empty until training ends."""
 
@@ -86,8 +97,23 @@ class RunSummary(BaseModel):
     )
     snapshots: list[str] = Field(default_factory=list, description="Every snapshot saved.")
     W: list[list[float]] | None = Field(None, description="The final IORM (PPO_CCS).")
-    delta_max: float | None = Field(None, description="AOLS's last Delta_max (None: infinite).")
-    delta_r: float | None = Field(None, description="AOLS's last Delta_r (None: infinite).")
+    delta_max: float | None = Field(
+        None,
+        description=(
+            "AOLS's final Delta_max over the whole simplex (None: infinite); in runs without "
+            "final_bound, the last phase's region's."
+        ),
+    )
+    delta_r: float | None = Field(
+        None, description="AOLS's final Delta_r, over the same weights as delta_max."
+    )
+    final_bound: FinalBound | None = Field(
+        None,
+        description=(
+            "The corners behind delta_max, over the whole simplex (None: PPO, or a run "
+            "recorded before the final bound covered the whole simplex)."
+        ),
+    )
 
     @property
     def ccs_snapshots(self) -> list[str]:

@@ -72,6 +72,18 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
             "selected": policy.snapshot == summary.selected,
         }
         members.append(entry)
+    # A finished run's bound is over the whole simplex; the last record's is over the
+    # region its phase proposed weights in (all of a record's before final_bound existed).
+    final = summary.final_bound
+    bound = {
+        "corner_weights": last.corner_weights if final is None else final.corner_weights,
+        "improvements": last.improvements if final is None else final.improvements,
+        "marginal_weight": last.marginal_weight if final is None else final.marginal_weight,
+        "delta_max": last.delta_max if final is None else summary.delta_max,
+        "delta_r": last.delta_r if final is None else summary.delta_r,
+        "converged": last.converged if final is None else final.converged,
+        "bound_over": "region" if final is None else "simplex",
+    }
     return {
         "run": record.id,
         "env": record.env,
@@ -86,12 +98,7 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
         "members": members,
         "value_by": record.settings["value_by"],  # what measured the values in S
         "value_episodes": record.config.get("value_episodes"),
-        "corner_weights": last.corner_weights,
-        "improvements": last.improvements,
-        "marginal_weight": last.marginal_weight,
-        "delta_max": last.delta_max,
-        "delta_r": last.delta_r,
-        "converged": last.converged,
+        **bound,
         "step": last.step,
         "episodes": last.episodes,
         "history": [
@@ -186,7 +193,7 @@ def corners_table(data: dict) -> Table:
     marks = ["marginal" if mw is not None and np.allclose(w, mw) else "" for w in weights]
     improvements = [_num(x, 5) for x in data["improvements"]]
     return corner_weights_table(
-        "Corner weights (normalised objectives)",
+        f"Corner weights {bound_scope(data)} (normalised objectives)",
         data["shorts"],
         weights,
         {"improvement": improvements, "": marks},
@@ -208,7 +215,10 @@ def history_table(data: dict) -> Table:
             h["snapshot"] or "no",
             _num(h["delta_r"]),
         )
-    table.caption = "inf: the optimistic bound is still unbounded" + (
+    table.caption = (
+        "Delta_r: inside the phase's region R_i for a phase's segments, over the whole "
+        "simplex for the others; inf: the optimistic bound is still unbounded"
+    ) + (
         "; segment (warmK): the warm start's policy part-way, offered once the phases ended"
         if any(h.get("offered") for h in data["history"])
         else ""
@@ -233,7 +243,7 @@ def summary_lines(data: dict) -> list[str]:
             f"{front['expected_utility']:.4f}; {scale_note(FrontScale(**front['scale']))}"
         )
     return [
-        f"marginal weight {'none' if mw is None else _vec(mw, 4)}; "
+        f"{bound_scope(data)}: marginal weight {'none' if mw is None else _vec(mw, 4)}; "
         f"Delta_max {_num(data['delta_max'], 5)}, Delta_r {_num(data['delta_r'])}"
         + (" (converged)" if data["converged"] else ""),
         *delta_r_note(data["delta_max"], data["delta_r"]),
@@ -241,6 +251,13 @@ def summary_lines(data: dict) -> list[str]:
         *refined_lines(data.get("refined"), data["selected"]),
         quality,
     ]
+
+
+def bound_scope(data: dict) -> str:
+    """Which weights the shown corners and Delta bound."""
+    if data.get("bound_over") == "simplex":
+        return "over the whole simplex"
+    return "at the last record, inside its phase's region"
 
 
 def delta_r_note(delta_max: float | None, delta_r: float | None) -> list[str]:

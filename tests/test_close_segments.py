@@ -1,0 +1,183 @@
+"""Once the phases have ended AOLS looks at the whole simplex: ``close_segments`` train at
+its marginal weight there, and a run's final Delta_r bounds all of it, not the last
+phase's region."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, train
+from typer.testing import CliRunner
+
+from v2f_cli.ccs.aols import AOLS
+from v2f_cli.cli import app
+from v2f_cli.config import build_config
+from v2f_cli.envs.presets import get_preset
+from v2f_cli.envs.toy import toy_optimal_action, toy_value_vector
+from v2f_cli.errors import UserError
+from v2f_cli.learn import records as rec
+from v2f_cli.learn.methods import method_of
+from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
+from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.registry.mcap_log import read_log
+from v2f_cli.report.ccs_report import ccs_run_data, corners_table, summary_lines
+
+NAMES = ["target1", "target2"]
+# TINY: 16 iterations of 128 steps and no refinement, so the 2 closing iterations come
+# out of the phases: 7 each, in segments of 4 and 3, then 2 closing segments of 1.
+CLOSE = TINY | {"close_segments": 2}
+
+
+def test_the_plan_takes_them_from_the_refinement_or_else_the_phases():
+    # 20 iterations: a warm start of 10, a refinement of 6 less the 2 closing ones
+    plan = plan_segments(20, [0, 1], [1.0, 1.0], 2, 0.3, warm_share=0.5, close_segments=2)
+    shape = [(s.phase, s.objective, s.iterations, s.warm, s.close, s.refine) for s in plan]
+    assert shape == [
+        (0, -1, 10, True, False, False),
+        (1, 0, 1, False, False, False),
+        (1, 0, 1, False, False, False),
+        (2, 1, 1, False, False, False),
+        (2, 1, 1, False, False, False),
+        (3, -1, 1, False, True, False),
+        (3, -1, 1, False, True, False),
+        (4, -1, 4, False, False, True),
+    ]
+    assert [s.index for s in plan] == list(range(8))
+    # without a refinement, out of the phases
+    plan = plan_segments(16, [0, 1], [1.0, 1.0], 2, close_segments=2)
+    assert [(s.phase, s.iterations, s.close) for s in plan] == [
+        (0, 4, False),
+        (0, 3, False),
+        (1, 4, False),
+        (1, 3, False),
+        (2, 1, True),
+        (2, 1, True),
+    ]
+    # the refinement keeps one iteration
+    short = plan_segments(20, [0, 1], [1.0, 1.0], 2, 0.15, close_segments=5)
+    assert [s.iterations for s in short if s.close] == [1, 1] and short[-1].iterations == 1
+    assert sum(s.iterations for s in short) == 20
+    # and none without: the plan before
+    assert plan_segments(20, [0, 1], [1.0, 1.0], 2, 0.3, close_segments=0) == plan_segments(
+        20, [0, 1], [1.0, 1.0], 2, 0.3
+    )
+
+
+def play(schedule: AolsSchedule, segments: list[Segment]) -> list[np.ndarray]:
+    """Train ``segments`` with the toy task's exact optimum for each weight (a perfect
+    solver); the weights they trained under."""
+    weights = []
+    for seg in segments:
+        w = schedule.start_segment(seg, np.ones(2))
+        raw = toy_value_vector(toy_optimal_action(w, 2), 2, 8)
+        schedule.end_segment(seg, w, raw, raw)
+        weights.append(w)
+    return weights
+
+
+def whole_simplex(schedule: AolsSchedule) -> AOLS:
+    aols = AOLS.from_dict(schedule.aols.to_dict())
+    aols.set_region(None)
+    return aols
+
+
+def test_closing_segments_train_at_the_marginal_weight_of_the_whole_simplex():
+    # one segment per phase: each phase trains its extreme only
+    plan = plan_segments(8, [0, 1], [1.0, 1.0], 1, 0.5, close_segments=3)
+    schedule = AolsSchedule(plan, NAMES, "marginal", 1e-3, "best", np.ones(2))
+    phases = [s for s in plan if not (s.close or s.refine)]
+    assert [w.tolist() for w in play(schedule, phases)] == [[1.0, 0.0], [0.0, 1.0]]
+    in_region = schedule.front()  # the last phase's region, R_2 (w_2 >= w_1)
+    assert all(w[1] >= w[0] for w in in_region.bound.corner_weights)
+    W = schedule.W.copy()
+    open_before = whole_simplex(schedule).delta_max
+    for seg in (s for s in plan if s.close):
+        expected = whole_simplex(schedule).next_weight()
+        (w,) = play(schedule, [seg])
+        np.testing.assert_array_equal(w, expected)
+    np.testing.assert_array_equal(schedule.W, W)  # they set no row of the IORM
+    assert schedule.describe(plan[-2]) == "close"
+    # the perfect solver's closing segments tighten the bound of the whole simplex
+    assert whole_simplex(schedule).delta_max < open_before
+    assert len(schedule.front().members) >= 3
+
+
+def test_the_final_bound_covers_the_whole_simplex():
+    plan = plan_segments(8, [0, 1], [1.0, 1.0], 2)
+    schedule = AolsSchedule(plan, NAMES, "marginal", 1e-3, "best")
+    play(schedule, plan)
+    region = schedule.front()
+    schedule.end_phases()
+    final = schedule.front()
+    simplex = whole_simplex(schedule)
+    assert final.bound.corner_weights == simplex.summary().corner_weights
+    assert (final.delta_max, final.delta_r) == (simplex.delta_max, simplex.delta_r)
+    # the corners of both regions, where the last phase's saw its own only
+    assert any(w[0] > w[1] for w in final.bound.corner_weights)
+    assert not any(w[0] > w[1] for w in region.bound.corner_weights)
+    assert final.delta_max >= region.delta_max
+
+
+def aols_at_the_end(folder) -> AOLS:
+    _, meta = load_checkpoint(Path(folder.last_checkpoint))
+    return AOLS.from_dict(meta["schedule"]["aols"])
+
+
+@pytest.mark.parametrize("settings", [TINY, CLOSE], ids=["phases", "closing"])
+def test_a_run_reports_the_bound_of_the_whole_simplex(tmp_path, settings):
+    folder, _, result = train(settings, tmp_path / "runs")
+    assert result.status == "finished"
+    summary = folder.load().summary
+    aols = aols_at_the_end(folder)  # the last checkpoint: before the finish
+    assert (aols.region is None) == (settings is CLOSE)  # the phases ended before it
+    aols.set_region(None)
+    expected = aols.summary()
+    assert summary.final_bound.corner_weights == expected.corner_weights
+    assert summary.final_bound.improvements == expected.improvements
+    assert (summary.delta_max, summary.delta_r) == (expected.delta_max, expected.delta_r)
+    data = ccs_run_data(folder, folder.load())
+    assert data["corner_weights"] == expected.corner_weights and data["bound_over"] == "simplex"
+    assert "over the whole simplex" in str(corners_table(data).title)
+    assert summary_lines(data)[0].startswith("over the whole simplex: marginal weight")
+
+
+def test_a_runs_closing_segments_in_its_log(tmp_path):
+    folder, _, _ = train(CLOSE, tmp_path / "runs")
+    records = ccs_records(folder)
+    closing = [r for r in records if r["phase"] == 2]
+    assert [r["segment"] for r in closing] == [4, 5]
+    # each closing weight is the marginal weight of AOLS's state before it: the second
+    # one's is the first's record (over the whole simplex already)
+    assert closing[1]["weight"] == records[records.index(closing[1]) - 1]["marginal_weight"]
+    iorm_segments = {m.data["phase"] for m in read_log(folder.log_path, [rec.TOPIC_IORM])}
+    assert iorm_segments == {0, 1}  # no IORM row for a closing segment
+    updates = [m.data for m in read_log(folder.log_path, [rec.TOPIC_UPDATE])]
+    assert len(updates) == 16 and [u["segment"] for u in updates[-2:]] == [4, 5]
+
+
+def test_runs_with_closing_segments_are_seeded_and_resume_exactly(tmp_path):
+    # stopped as the phases end, and between the closing segments
+    assert_seeded_and_resumes(CLOSE, tmp_path, stops=(14, 15))
+
+
+def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
+    preset = get_preset("toy")
+
+    def label(settings):
+        return method_of("ppo-ccs").label(build_config(settings), preset)
+
+    assert "close" not in label(TINY)  # the default
+    assert "(close 2)" in label(CLOSE)
+    assert build_config({"env": "toy", "algo": "ppo"}).close_segments == 0
+    for wrong in (CLOSE | {"algo": "ppo"}, CLOSE | {"weights": "fixed"}):
+        with pytest.raises(UserError, match="close_segments is for --algo ppo-ccs"):
+            build_config(wrong)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("close_segments = 2\nweights = 'fixed'\n")
+    result = CliRunner().invoke(
+        app, ["train", "toy", "--config", str(cfg), "--runs-dir", str(tmp_path / "runs")]
+    )
+    assert result.exit_code == 2
+    assert "close_segments is for --algo ppo-ccs" in result.output
