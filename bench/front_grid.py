@@ -7,7 +7,8 @@ evaluated every run (it fills each run's eval cache). For every run it reads, fr
 the run folder only: the selected policy's env return (10 deterministic episodes from
 seed 0), the hypervolume and expected utility of its evaluated policies (as
 `v2f compare` computes them), the best Rfor among evaluated policies that survive
-(mean episode length >= 800), final Delta_r, on Ant the walker of S (Rfor >= 1000)
+(mean episode length >= 800), final Delta_r (as recorded, and over the whole simplex:
+see ``simplex_delta``), on Ant the walker of S (Rfor >= 1000)
 that costs least control, and the wall time that the sweep record
 (``runs/<dir>/sweeps/<id>.json``, or an older ``bench.reproduce`` results file) holds,
 else run.json's created-to-updated time; a sweep record's label names the cell (runs
@@ -49,6 +50,29 @@ def cheapest_walker(preset, members: list[EvalResult]) -> dict | None:
         return None
     best = max(walkers, key=lambda r: r.mean[ctrl])
     return {"rctrl": best.mean[ctrl], "rfor": best.mean[forward], "policy": best.policy}
+
+
+def simplex_delta(folder, record) -> dict | None:
+    """The final Delta_max and Delta_r over the whole simplex: the summary's where it
+    covers it (``final_bound``); for a run recorded before, AOLS's state in its last
+    checkpoint with the region lifted, which is its final state when a refinement
+    followed the phases (the waiting part-way policies joined before it). None for PPO,
+    or where neither holds."""
+    summary = record.summary
+    if not method_of(record.algo).has_ccs:
+        return None
+    if summary.final_bound is not None:
+        return {"delta_max": summary.delta_max, "delta_r": summary.delta_r}
+    if summary.refined is None or not folder.last_checkpoint.is_file():
+        return None
+    from v2f_cli.ccs.aols import AOLS
+    from v2f_cli.registry.checkpoints import load_checkpoint
+
+    _, meta = load_checkpoint(folder.last_checkpoint)
+    aols = AOLS.from_dict(meta["schedule"]["aols"])
+    aols.set_region(None)
+    s = aols.summary()
+    return {"delta_max": s.delta_max, "delta_r": s.delta_r}
 
 
 def evaluations(folder, record, episodes: int, seed: int) -> dict[str, EvalResult]:
@@ -193,25 +217,30 @@ def main(argv: list[str] | None = None) -> None:
     every = np.array([e.mean for _, results in evaluated for e in results.values()])
     scale = front_scale(get_preset(runs[0][1].env), every)
     cells = []
+    folders = {r.id: f for f, r in runs}
     for record, results in evaluated:
         seconds = wall.get(record.id, record_seconds(record))
         figures = run_figures(record, results, scale)
+        figures["simplex"] = simplex_delta(folders[record.id], record)
         figures["label"] = labels.get(record.id, figures["label"])
         cells.append(figures | {"wall_seconds": seconds})
     dominated_by_env_ppo(evaluated, cells)
     unions = single_objective_unions(evaluated, scale)
     args.out.write_text(json.dumps({"cells": cells, "unions": unions}, indent=2) + "\n")
     print(
-        "| label | seed | selected env return | HV | EU | best surviving Rfor | Delta_r | wall s |"
+        "| label | seed | selected env return | HV | EU | best surviving Rfor | Delta_r "
+        "| Delta_r, whole simplex | wall s |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for c in sorted(cells, key=lambda c: (c["label"], c["seed"])):
         rfor = "-" if c["best_surviving_rfor"] is None else f"{c['best_surviving_rfor']:.1f}"
-        dr = "-" if not c["has_ccs"] else "inf" if c["delta_r"] is None else f"{c['delta_r']:.4f}"
+        dr = "-" if not c["has_ccs"] else _delta(c["delta_r"])
+        simplex = c["simplex"]
+        whole = "-" if simplex is None else _delta(simplex["delta_r"])
         print(
             f"| {c['label']} | {c['seed']} | {c['selected_env_return']:.1f} | "
             f"{c['hypervolume']:.4f} | {c['expected_utility']:.4f} | {rfor} | {dr} | "
-            f"{c['wall_seconds']} |"
+            f"{whole} | {c['wall_seconds']} |"
         )
     if unions:
         print()
@@ -222,6 +251,10 @@ def main(argv: list[str] | None = None) -> None:
                 f"| {u['seed']} | {', '.join(u['labels'])} | {u['hypervolume']:.4f} | "
                 f"{u['expected_utility']:.4f} |"
             )
+
+
+def _delta(x: float | None) -> str:
+    return "inf" if x is None else f"{x:.4f}"
 
 
 if __name__ == "__main__":

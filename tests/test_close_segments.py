@@ -181,3 +181,19 @@ def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     )
     assert result.exit_code == 2
     assert "close_segments is for --algo ppo-ccs" in result.output
+
+
+def test_the_bench_recovers_the_whole_simplex_of_a_run_recorded_before(tmp_path):
+    """bench.front_grid's figure for runs without final_bound: the last checkpoint's AOLS
+    with the region lifted is the run's final state when a refinement followed."""
+    from bench.front_grid import simplex_delta
+
+    refined = TINY | {"refine_share": 0.25, "value_by": "eval", "value_episodes": 2}
+    folder, _, _ = train(refined, tmp_path / "runs")
+    record = folder.load()
+    recorded = {"delta_max": record.summary.delta_max, "delta_r": record.summary.delta_r}
+    assert simplex_delta(folder, record) == recorded
+    record.summary.final_bound = None  # as a run recorded before it
+    assert simplex_delta(folder, record) == recorded
+    record.summary.refined = None  # without a refinement the checkpoint may be short
+    assert simplex_delta(folder, record) is None
