@@ -59,6 +59,17 @@ def test_the_plan_takes_them_from_the_refinement_or_else_the_phases():
     short = plan_segments(20, [0, 1], [1.0, 1.0], 2, 0.15, close_segments=5)
     assert [s.iterations for s in short if s.close] == [1, 1] and short[-1].iterations == 1
     assert sum(s.iterations for s in short) == 20
+    # or out of the phases, which keep one iteration each: the refinement as without them
+    plan = plan_segments(
+        20, [0, 1], [1.0, 1.0], 2, 0.3, warm_share=0.5, close_segments=3, close_from="phases"
+    )
+    assert [(s.phase, s.iterations, s.close, s.refine) for s in plan[1:]] == [
+        (1, 1, False, False),
+        (2, 1, False, False),
+        (3, 1, True, False),
+        (3, 1, True, False),
+        (4, 6, False, True),
+    ]
     # and none without: the plan before
     assert plan_segments(20, [0, 1], [1.0, 1.0], 2, 0.3, close_segments=0) == plan_segments(
         20, [0, 1], [1.0, 1.0], 2, 0.3
@@ -170,6 +181,7 @@ def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
 
     assert "close" not in label(TINY)  # the default
     assert "(close 2)" in label(CLOSE)
+    assert "(close 2) (close from the phases)" in label(CLOSE | {"close_from": "phases"})
     assert build_config({"env": "toy", "algo": "ppo"}).close_segments == 0
     for wrong in (CLOSE | {"algo": "ppo"}, CLOSE | {"weights": "fixed"}):
         with pytest.raises(UserError, match="close_segments is for --algo ppo-ccs"):

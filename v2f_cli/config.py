@@ -245,10 +245,16 @@ class TrainConfig(BaseModel):
             "PPO_CCS: one-iteration segments once the phases have ended, each at AOLS's "
             "marginal weight over the whole simplex rather than inside a phase's region, "
             "from the member of S best there (reuse best); their iterations come out of "
-            "the refinement's share (the phases' without a refinement). A later phase's "
-            "members can open the bound at a weight an earlier phase trained under or "
-            "never reached (between the stander and the walkers), and no phase goes back "
-            "there."
+            "close_from's share. A later phase's members can open the bound at a weight an "
+            "earlier phase trained under or never reached (between the stander and the "
+            "walkers), and no phase goes back there."
+        ),
+    )
+    close_from: Literal["refinement", "phases"] = Field(
+        "refinement",
+        description=(
+            "Where close_segments' iterations come from: refinement (its share, the "
+            "phases' without a refinement; it keeps one) or phases (each phase keeps one)."
         ),
     )
     reuse: Reuse = Field(

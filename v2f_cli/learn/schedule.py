@@ -175,12 +175,14 @@ def plan_segments(
     rounds: int = 1,
     warm_share: float = 0.0,
     close_segments: int = 0,
+    close_from: str = "refinement",
 ) -> list[Segment]:
     """The warm-start segment (``warm_share`` of the iterations), the phases' segments,
     the closing segments, then the refinement segment (``refine_share``). Each share is
     rounded and gives at least one iteration when positive; the phases keep at least one.
     The ``close_segments`` are one iteration each, taken from the refinement (the phases
-    without one), which keeps at least one: fewer where it has too few.
+    without one), which keeps at least one, or with ``close_from = "phases"`` from the
+    phases, which keep one each: fewer where they have too few.
 
     With ``rounds`` > 1 each objective's segments are dealt over that many passes
     through ``order`` (its first segments in the first pass, and so on), so a region
@@ -193,8 +195,11 @@ def plan_segments(
     warm = _share_iterations(total_iterations, warm_share, keep=1)
     refine = _share_iterations(total_iterations, refine_share, keep=1 + warm)
     phases = total_iterations - warm - refine
-    close = min(close_segments, max(refine or phases, 1) - 1)
-    if refine:
+    if close_from == "phases":
+        close = min(close_segments, max(phases - len(order), 0))
+    else:
+        close = min(close_segments, max(refine or phases, 1) - 1)
+    if refine and close_from != "phases":
         refine -= close
     else:
         phases -= close

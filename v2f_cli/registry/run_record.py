@@ -138,7 +138,7 @@ class RunSummary(BaseModel):
 #: first phase; from before reuse_optimizer a switching segment got a fresh Adam; and
 #: the selection replayed 5 episodes per member until its count was recorded; S held
 #: no policy from before a run's training (initial_member) or part-way through its
-#: warm start (warm_members) until those settings were recorded.
+#: warm start (warm_members) until those settings were recorded, and no closing segments.
 SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "engine": "sync",
     "reuse": "last",
@@ -152,6 +152,8 @@ SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "initial_member": False,
     "warm_members": 0,
     "warm_members_join": "at_once",
+    "close_segments": 0,
+    "close_from": "refinement",
 }
 
 
