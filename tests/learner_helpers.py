@@ -49,6 +49,28 @@ def train(settings: dict, runs_dir, stop_after: int | None = None):
     return folder, trainer, result
 
 
+def toy_label(settings: dict) -> str:
+    """The label a PPO_CCS run of ``settings`` gets on the toy task."""
+    from v2f_cli.envs.presets import get_preset
+    from v2f_cli.learn.methods import method_of
+
+    return method_of("ppo-ccs").label(build_config(settings), get_preset("toy"))
+
+
+def train_toy_with_config(tmp_path, text: str):
+    """`v2f train toy --config FILE` with ``text`` as the file, into ``tmp_path/runs``:
+    the CLI's result."""
+    from typer.testing import CliRunner
+
+    from v2f_cli.cli import app
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    return CliRunner().invoke(
+        app, ["train", "toy", "--config", str(cfg), "--runs-dir", str(tmp_path / "runs")]
+    )
+
+
 def ccs_records(folder) -> list[dict]:
     """The ``/ccs`` records of a run's log, as data."""
     from v2f_cli.learn.records import TOPIC_CCS

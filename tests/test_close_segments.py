@@ -8,17 +8,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, train
-from typer.testing import CliRunner
+from learner_helpers import (
+    TINY,
+    assert_seeded_and_resumes,
+    ccs_records,
+    toy_label,
+    train,
+    train_toy_with_config,
+)
 
 from v2f_cli.ccs.aols import AOLS
-from v2f_cli.cli import app
 from v2f_cli.config import build_config
-from v2f_cli.envs.presets import get_preset
 from v2f_cli.envs.toy import toy_optimal_action, toy_value_vector
 from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
-from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
 from v2f_cli.registry.checkpoints import load_checkpoint
 from v2f_cli.registry.mcap_log import read_log
@@ -174,11 +177,7 @@ def test_runs_with_closing_segments_are_seeded_and_resume_exactly(tmp_path):
 
 
 def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
-    preset = get_preset("toy")
-
-    def label(settings):
-        return method_of("ppo-ccs").label(build_config(settings), preset)
-
+    label = toy_label
     assert "close" not in label(TINY)  # the default
     assert "(close 2)" in label(CLOSE)
     assert "(close 2) (close from the phases)" in label(CLOSE | {"close_from": "phases"})
@@ -186,13 +185,10 @@ def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     for wrong in (CLOSE | {"algo": "ppo"}, CLOSE | {"weights": "fixed"}):
         with pytest.raises(UserError, match="close_segments is for --algo ppo-ccs"):
             build_config(wrong)
-    cfg = tmp_path / "c.toml"
-    cfg.write_text("close_segments = 2\nweights = 'fixed'\n")
-    result = CliRunner().invoke(
-        app, ["train", "toy", "--config", str(cfg), "--runs-dir", str(tmp_path / "runs")]
-    )
+    result = train_toy_with_config(tmp_path, "close_segments = 2\nweights = 'fixed'\n")
     assert result.exit_code == 2
-    assert "close_segments is for --algo ppo-ccs" in result.output
+    assert "close_segments is for --algo ppo-ccs" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
 
 
 def test_the_bench_recovers_the_whole_simplex_of_a_run_recorded_before(tmp_path):

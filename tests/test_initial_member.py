@@ -6,10 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, log_without_timing, train
-from typer.testing import CliRunner
+from learner_helpers import (
+    TINY,
+    assert_seeded_and_resumes,
+    ccs_records,
+    log_without_timing,
+    train,
+    train_toy_with_config,
+)
 
-from v2f_cli.cli import app
 from v2f_cli.config import build_config
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.errors import UserError
@@ -107,11 +112,7 @@ def test_the_label_says_so_and_training_values_refuse_it(tmp_path):
     assert build_config({"env": "toy", "algo": "ppo"}).initial_member is False
     with pytest.raises(UserError, match="initial_member is for --algo ppo-ccs with value_by"):
         build_config(TINY | {"initial_member": True})
-    cfg = tmp_path / "c.toml"
-    cfg.write_text('value_by = "training"\ninitial_member = true\n')
-    result = CliRunner().invoke(
-        app, ["train", "toy", "--config", str(cfg), "--runs-dir", str(tmp_path / "runs")]
-    )
+    result = train_toy_with_config(tmp_path, 'value_by = "training"\ninitial_member = true\n')
     assert result.exit_code == 2
     assert "initial_member is for --algo ppo-ccs with value_by = eval" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1

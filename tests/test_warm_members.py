@@ -6,16 +6,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, log_without_timing, train
-from typer.testing import CliRunner
+from learner_helpers import (
+    TINY,
+    assert_seeded_and_resumes,
+    ccs_records,
+    log_without_timing,
+    toy_label,
+    train,
+    train_toy_with_config,
+)
 
-from v2f_cli.cli import app
 from v2f_cli.config import build_config
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.evaluate import run_episodes
-from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import (
     AolsSchedule,
     is_warm_snapshot,
@@ -146,11 +151,7 @@ def test_runs_with_warm_members_are_seeded_and_resume_exactly(tmp_path, settings
 
 
 def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
-    preset = get_preset("toy")
-
-    def label(settings):
-        return method_of("ppo-ccs").label(build_config(settings), preset)
-
+    label = toy_label
     assert "warm members" not in label(PART_WAY)  # the defaults
     assert "(warm members at once)" in label(AT_ONCE)
     assert "(no warm members)" in label(WARM)
@@ -167,11 +168,7 @@ def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     ):
         with pytest.raises(UserError, match="warm_members is for --algo ppo-ccs"):
             build_config(wrong)
-    cfg = tmp_path / "c.toml"
-    cfg.write_text("warm_members = 2\nwarm_share = 0.0\n")
-    result = CliRunner().invoke(
-        app, ["train", "toy", "--config", str(cfg), "--runs-dir", str(tmp_path / "runs")]
-    )
+    result = train_toy_with_config(tmp_path, "warm_members = 2\nwarm_share = 0.0\n")
     assert result.exit_code == 2
     assert "warm_members is for --algo ppo-ccs with value_by = eval and warm_share > 0" in (
         result.stderr
