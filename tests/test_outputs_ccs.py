@@ -74,6 +74,11 @@ def test_a_run_recorded_before_the_final_bound_shows_its_last_record(runs, tmp_p
     assert data["bound_over"] == "region"
     assert "inside its phase's region" in str(corners_table(data).title)
     assert summary_lines(data)[0].startswith("at the last record, inside its phase's region")
+    from v2f_cli.report.ccs_report import history_table
+
+    assert "the last phase's after the phases" in str(history_table(data).caption)
+    new = ccs_run_data(folder, folder.load())  # as recorded: over the whole simplex
+    assert "over the whole simplex otherwise" in str(history_table(new).caption)
 
 
 def test_table_and_plot(runs, tmp_path):

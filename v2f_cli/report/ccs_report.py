@@ -216,14 +216,21 @@ def history_table(data: dict) -> Table:
             _num(h["delta_r"]),
         )
     table.caption = (
-        "Delta_r: inside the phase's region R_i for a phase's segments, over the whole "
-        "simplex for the others; inf: the optimistic bound is still unbounded"
+        f"Delta_r: {history_scope(data)}; inf: the optimistic bound is still unbounded"
     ) + (
         "; segment (warmK): the warm start's policy part-way, offered once the phases ended"
         if any(h.get("offered") for h in data["history"])
         else ""
     )
     return table
+
+
+def history_scope(data: dict) -> str:
+    """Which weights each history row's Delta_r bounds."""
+    if data.get("bound_over") == "region" and data["status"] == "finished":
+        # recorded before the phases' end lifted the region
+        return "inside the region of the phase AOLS was in (the last phase's after the phases)"
+    return "inside the phase's region R_i for a phase's segments, over the whole simplex otherwise"
 
 
 def summary_lines(data: dict) -> list[str]:
