@@ -70,10 +70,10 @@ class PPOCCS:
             label += warm_members_label(cfg)
         if cfg.phase_rounds > 1:
             label += f" (rounds {cfg.phase_rounds})"
-        if cfg.close_segments != CLOSE_DEFAULT and cfg.weights != "fixed":
-            label += f" (close {cfg.close_segments})" if cfg.close_segments else " (no close)"
-        if cfg.close_segments and cfg.close_from != CLOSE_FROM_DEFAULT:
-            label += f" (close from the {cfg.close_from})"
+        if cfg.close_segments:  # off by default
+            label += f" (close {cfg.close_segments})"
+            if cfg.close_from != CLOSE_FROM_DEFAULT:
+                label += f" (close from the {cfg.close_from})"
         if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"
             label += f" (warm {cfg.warm_share:g})" if cfg.warm_share > 0 else " (no warm)"
         if cfg.refine_share != REFINE_DEFAULT:  # the paper refines nothing: "no refine"
@@ -132,7 +132,6 @@ REUSE_OPTIMIZER_DEFAULT = TrainConfig.model_fields["reuse_optimizer"].default
 VALUE_BY_DEFAULT = TrainConfig.model_fields["value_by"].default
 INITIAL_MEMBER_DEFAULT = TrainConfig.model_fields["initial_member"].default
 WARM_MEMBERS_DEFAULT = TrainConfig.model_fields["warm_members"].default
-CLOSE_DEFAULT = TrainConfig.model_fields["close_segments"].default
 CLOSE_FROM_DEFAULT = TrainConfig.model_fields["close_from"].default
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}

@@ -78,6 +78,16 @@ class Segment:
     #: weight over the whole simplex.
     close: bool = False
 
+    @property
+    def after_phases(self) -> bool:
+        """A closing or refinement segment: the phases have ended when it starts."""
+        return self.close or self.refine
+
+    @property
+    def sets_iorm_row(self) -> bool:
+        """A phase's segment: it trains under row ``objective`` of W."""
+        return self.objective >= 0
+
 
 @dataclass(frozen=True)
 class SegmentResult:
@@ -195,11 +205,13 @@ def plan_segments(
     warm = _share_iterations(total_iterations, warm_share, keep=1)
     refine = _share_iterations(total_iterations, refine_share, keep=1 + warm)
     phases = total_iterations - warm - refine
-    if close_from == "phases":
-        close = min(close_segments, max(phases - len(order), 0))
-    else:
-        close = min(close_segments, max(refine or phases, 1) - 1)
-    if refine and close_from != "phases":
+    # The donor keeps one iteration, or one per phase when the phases give.
+    from_refine = close_from == "refinement" and refine > 0
+    donor, keep = (
+        (refine, 1) if from_refine else (phases, len(order) if close_from == "phases" else 1)
+    )
+    close = min(close_segments, max(donor - keep, 0))
+    if from_refine:
         refine -= close
     else:
         phases -= close
@@ -347,7 +359,7 @@ class AolsSchedule:
                 raise ValueError("a warm-start or refinement segment needs the preference")
             return refine_weight(self.preference, scales)
         if seg.close:
-            return self.closing_weight(scales)
+            return self.closing_weight()
         i = seg.objective
         if self.mode == "fixed":
             return self.W[i].copy()
@@ -357,26 +369,21 @@ class AolsSchedule:
             self.W[i] = w
         return self.W[i].copy()
 
-    def closing_weight(self, scales: np.ndarray) -> np.ndarray:
+    def closing_weight(self) -> np.ndarray:
         """A closing segment's weight: AOLS's next over the whole simplex (the marginal
         weight, or in corner mode the corner explored least recently); once AOLS has
-        converged, the marginal weight all the same (its improvement is epsilon), and
-        with S empty the preference's."""
+        converged (S is not empty then), the marginal weight all the same (its
+        improvement is epsilon)."""
         self.end_phases()
         w = self.aols.next_weight()
-        if w is None:
-            w = self.aols.marginal_weight
-        if w is None:
-            if self.preference is None:
-                raise ValueError("a closing segment with S empty needs the preference")
-            w = refine_weight(self.preference, scales)
-        return w
+        return self.aols.marginal_weight if w is None else w
 
     def end_phases(self) -> None:
         """AOLS over the whole simplex from now on: S is the partial CCS of all of it, so
         the run's final Delta_r, corners and marginal weight are the simplex's, not the
-        last phase's region's."""
-        self.aols.set_region(None)
+        last phase's region's. Once: lifting it again would only drop AOLS's cache."""
+        if self.aols.region is not None:
+            self.aols.set_region(None)
 
     def start_policy(self, weight: np.ndarray) -> str | None:
         """``best``: the member of S with the highest w.V (normalised values; the first
@@ -433,12 +440,7 @@ class AolsSchedule:
     def front(self) -> Front:
         members = [CcsPolicy.model_validate(m.label) for m in self.aols.members]
         s = self.aols.summary()
-        bound = FinalBound(
-            corner_weights=s.corner_weights,
-            improvements=s.improvements,
-            marginal_weight=s.marginal_weight,
-            converged=s.converged,
-        )
+        bound = FinalBound(**s.model_dump(include=set(FinalBound.model_fields)))
         return Front(members, self.W.copy(), s.delta_max, s.delta_r, bound)
 
     def state_dict(self) -> dict:

@@ -153,7 +153,7 @@ class Trainer:
             self.collector.start(self.cfg.seed)
         for seg in self.segments[self.segment_index :]:
             if self.segment_iteration == 0:
-                if seg.refine or seg.close:
+                if seg.after_phases:
                     self.end_phases(log)  # S, its bound and the waiting policies
                 self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
                 if self.iteration == 0 and self.cfg.initial_member:
@@ -329,7 +329,7 @@ class Trainer:
             ),
         )
         W = self.schedule.iorm()
-        if W is not None and not (seg.refine or seg.warm or seg.close):  # no row of W
+        if W is not None and seg.sets_iorm_row:
             log.write(
                 rec.TOPIC_IORM,
                 rec.IormRecord(step=self.step, phase=seg.phase, row=seg.objective, W=W.tolist()),

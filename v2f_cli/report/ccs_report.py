@@ -22,7 +22,7 @@ from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM, CcsRecord, IormRecord
 from v2f_cli.learn.schedule import is_warm_snapshot
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.mcap_log import read_log
-from v2f_cli.registry.run_record import RunRecord
+from v2f_cli.registry.run_record import FinalBound, RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
 from v2f_cli.report.corner_table import corner_weights_table
 from v2f_cli.report.front import FrontScale, front_quality, front_scale, scale_note
@@ -75,13 +75,10 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
     # A finished run's bound is over the whole simplex; the last record's is over the
     # region its phase proposed weights in (all of a record's before final_bound existed).
     final = summary.final_bound
-    bound = {
-        "corner_weights": last.corner_weights if final is None else final.corner_weights,
-        "improvements": last.improvements if final is None else final.improvements,
-        "marginal_weight": last.marginal_weight if final is None else final.marginal_weight,
-        "delta_max": last.delta_max if final is None else summary.delta_max,
-        "delta_r": last.delta_r if final is None else summary.delta_r,
-        "converged": last.converged if final is None else final.converged,
+    corners, deltas = (last, last) if final is None else (final, summary)
+    bound = {key: getattr(corners, key) for key in FinalBound.model_fields} | {
+        "delta_max": deltas.delta_max,
+        "delta_r": deltas.delta_r,
         "bound_over": "region" if final is None else "simplex",
     }
     return {
