@@ -376,7 +376,10 @@ class AolsSchedule:
         improvement is epsilon)."""
         self.end_phases()
         w = self.aols.next_weight()
-        return self.aols.marginal_weight if w is None else w
+        if w is None:
+            w = self.aols.marginal_weight
+            assert w is not None, "AOLS converges only with members in S"
+        return w
 
     def end_phases(self) -> None:
         """AOLS over the whole simplex from now on: S is the partial CCS of all of it, so
