@@ -144,9 +144,9 @@ def short_ant(tmp_path, monkeypatch):
 TINY_PIXELS = {
     "env": SHORT,
     "obs": "pixels",
-    "steps": 256,  # 2 iterations of 2 copies x 64 steps
+    "steps": 128,  # 2 iterations of 2 copies x 32 steps: each frame costs ~75 ms here
     "num_envs": 2,
-    "num_steps": 64,
+    "num_steps": 32,
     "segments_per_phase": 1,
     "select_episodes": 1,
     "value_episodes": 1,  # each replay renders its frames
@@ -161,7 +161,7 @@ def test_replays_in_the_training_process_leave_its_frames_alone(short_ant, tmp_p
     # process: a second renderer that opens and closes its own OpenGL context) must
     # leave every update and training episode as it is without them. Before
     # pixels.render_frame, the copies rendered in whichever context was current.
-    fixed = {"weights": "fixed", "reuse": "last", "steps": 512}
+    fixed = {"weights": "fixed", "reuse": "last", "steps": 256}  # 4 iterations
     a, _, _ = train(TINY_PIXELS | fixed | {"value_by": "training"}, tmp_path / "a")
     b, _, _ = train(
         TINY_PIXELS | fixed | {"value_by": "eval", "initial_member": False}, tmp_path / "b"
