@@ -73,6 +73,31 @@ def test_the_plan_takes_them_from_the_refinement_or_else_the_phases():
         (3, 1, True, False),
         (4, 6, False, True),
     ]
+    # or out of the warm start, which keeps one iteration: the phases and the
+    # refinement as without them
+    plan = plan_segments(
+        20, [0, 1], [1.0, 1.0], 2, 0.3, warm_share=0.5, close_segments=3, close_from="warm_start"
+    )
+    assert [(s.phase, s.iterations, s.warm, s.close, s.refine) for s in plan] == [
+        (0, 7, True, False, False),
+        (1, 1, False, False, False),
+        (1, 1, False, False, False),
+        (2, 1, False, False, False),
+        (2, 1, False, False, False),
+        (3, 1, False, True, False),
+        (3, 1, False, True, False),
+        (3, 1, False, True, False),
+        (4, 6, False, False, True),
+    ]
+    tight = plan_segments(
+        8, [0, 1], [1.0, 1.0], 1, warm_share=0.5, close_segments=9, close_from="warm_start"
+    )
+    assert [(s.iterations, s.warm, s.close) for s in tight][:1] == [(1, True, False)]
+    assert sum(s.close for s in tight) == 3 and sum(s.iterations for s in tight) == 8
+    # without a warm start, out of the phases (which keep one iteration)
+    assert plan_segments(16, [0, 1], [1.0, 1.0], 2, close_segments=2, close_from="warm_start") == (
+        plan_segments(16, [0, 1], [1.0, 1.0], 2, close_segments=2)
+    )
     # and none without: the plan before
     assert plan_segments(20, [0, 1], [1.0, 1.0], 2, 0.3, close_segments=0) == plan_segments(
         20, [0, 1], [1.0, 1.0], 2, 0.3
@@ -176,11 +201,26 @@ def test_runs_with_closing_segments_are_seeded_and_resume_exactly(tmp_path):
     assert_seeded_and_resumes(CLOSE, tmp_path, stops=(14, 15))
 
 
+def test_closing_segments_out_of_the_warm_start_train_after_the_phases(tmp_path):
+    # 16 iterations: a warm start of 8 less the 2 closing ones, the phases' 8 (2 segments
+    # of 2 per objective) as without them, then the closing segments
+    warm = TINY | {"warm_share": 0.5, "close_segments": 2, "close_from": "warm_start"}
+    folder, _, _ = train(warm, tmp_path / "runs")
+    updates = [m.data["segment"] for m in read_log(folder.log_path, [rec.TOPIC_UPDATE])]
+    assert updates == [0] * 6 + [1, 1, 2, 2, 3, 3, 4, 4, 5, 6]
+    closing = [r for r in ccs_records(folder) if r["segment"] in (5, 6)]
+    assert [r["phase"] for r in closing] == [3, 3]  # the phase after the phases
+    # stopped inside the warm start, and between the closing segments
+    assert_seeded_and_resumes(warm, tmp_path / "resumed", stops=(3, 15))
+
+
 def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     label = toy_label
     assert "close" not in label(TINY)  # the default
     assert "(close 2)" in label(CLOSE)
     assert "(close 2) (close from the phases)" in label(CLOSE | {"close_from": "phases"})
+    warm = CLOSE | {"close_from": "warm_start"}
+    assert "(close 2) (close from the warm start)" in label(warm)
     assert build_config({"env": "toy", "algo": "ppo"}).close_segments == 0
     for wrong in (CLOSE | {"algo": "ppo"}, CLOSE | {"weights": "fixed"}):
         with pytest.raises(UserError, match="close_segments is for --algo ppo-ccs"):

@@ -250,11 +250,12 @@ class TrainConfig(BaseModel):
             "walkers), and no phase goes back there."
         ),
     )
-    close_from: Literal["refinement", "phases"] = Field(
+    close_from: Literal["refinement", "phases", "warm_start"] = Field(
         "refinement",
         description=(
             "Where close_segments' iterations come from: refinement (its share, the "
-            "phases' without a refinement; it keeps one) or phases (each phase keeps one)."
+            "phases' without a refinement; it keeps one), phases (each phase keeps one) "
+            "or warm_start (warm_share's, the phases' without a warm start; it keeps one)."
         ),
     )
     reuse: Reuse = Field(

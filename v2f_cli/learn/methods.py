@@ -73,7 +73,7 @@ class PPOCCS:
         if cfg.close_segments:  # off by default
             label += f" (close {cfg.close_segments})"
             if cfg.close_from != CLOSE_FROM_DEFAULT:
-                label += f" (close from the {cfg.close_from})"
+                label += f" (close from the {cfg.close_from.replace('_', ' ')})"
         if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"
             label += f" (warm {cfg.warm_share:g})" if cfg.warm_share > 0 else " (no warm)"
         if cfg.refine_share != REFINE_DEFAULT:  # the paper refines nothing: "no refine"

@@ -191,8 +191,9 @@ def plan_segments(
     the closing segments, then the refinement segment (``refine_share``). Each share is
     rounded and gives at least one iteration when positive; the phases keep at least one.
     The ``close_segments`` are one iteration each, taken from the refinement (the phases
-    without one), which keeps at least one, or with ``close_from = "phases"`` from the
-    phases, which keep one each: fewer where they have too few.
+    without one), which keeps at least one; with ``close_from = "warm_start"`` likewise
+    from the warm start; or with ``close_from = "phases"`` from the phases, which keep
+    one each: fewer where they have too few.
 
     With ``rounds`` > 1 each objective's segments are dealt over that many passes
     through ``order`` (its first segments in the first pass, and so on), so a region
@@ -205,16 +206,16 @@ def plan_segments(
     warm = _share_iterations(total_iterations, warm_share, keep=1)
     refine = _share_iterations(total_iterations, refine_share, keep=1 + warm)
     phases = total_iterations - warm - refine
-    # The donor keeps one iteration, or one per phase when the phases give.
-    from_refine = close_from == "refinement" and refine > 0
-    donor, keep = (
-        (refine, 1) if from_refine else (phases, len(order) if close_from == "phases" else 1)
-    )
-    close = min(close_segments, max(donor - keep, 0))
-    if from_refine:
-        refine -= close
-    else:
-        phases -= close
+    # The donor keeps one iteration, or one per phase when the phases give; the
+    # refinement or the warm start, where there is none, leaves it to the phases.
+    donor = {"refinement": "refine", "warm_start": "warm"}.get(close_from, "phases")
+    if donor == "refine" and not refine or donor == "warm" and not warm:
+        donor = "phases"
+    budget = {"warm": warm, "phases": phases, "refine": refine}
+    keep = len(order) if close_from == "phases" else 1
+    close = min(close_segments, max(budget[donor] - keep, 0))
+    budget[donor] -= close
+    warm, phases, refine = budget["warm"], budget["phases"], budget["refine"]
     first = 1 if warm else 0
     segments: list[Segment] = []
     if warm:
