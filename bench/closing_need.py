@@ -78,8 +78,10 @@ def main(argv: list[str] | None = None) -> None:
         rows.append({"run": record.id, "env": record.env, "seed": record.seed} | figures)
     settings = {"target": args.target, "gap": args.gap, "limit": args.limit}
     args.out.write_text(json.dumps({"settings": settings, "runs": rows}, indent=2) + "\n")
-    print(f"| run | seed | members | Delta_max | Delta_r | to Delta_r <= {args.target} "
-          f"| to Delta_max <= {args.gap} | explored | last Delta_max | last Delta_r |")
+    print(
+        f"| run | seed | members | Delta_max | Delta_r | to Delta_r <= {args.target} "
+        f"| to Delta_max <= {args.gap} | explored | last Delta_max | last Delta_r |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         to_r = "-" if r["explorations_to_target"] is None else r["explorations_to_target"]
