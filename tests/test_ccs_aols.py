@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from v2f_cli.ccs.aols import AOLS
-from v2f_cli.ccs.bound import optimistic_bound
+from v2f_cli.ccs.bound import optimistic_bound, relative_improvement
 from v2f_cli.ccs.corners import scalarised_max
 from v2f_cli.ccs.prune import ccs_indices
 from v2f_cli.ccs.region import dominance_region
@@ -61,6 +61,24 @@ def test_extremes_first_then_marginal():
     assert np.allclose(aols.next_weight(), [1 / 3, 1 / 3, 1 / 3])
     assert aols.delta_max == pytest.approx(2 / 3 + aols.epsilon)
     assert aols.delta_r == pytest.approx((2 / 3 + 1e-3) / (1 + 1e-3))
+
+
+def test_delta_r_is_zero_once_the_gap_is_within_epsilon_even_where_v_us_is_zero():
+    # S = {(1, -1), (-1, 1)}: at the centre V*_S = 0, so V_US = Delta = epsilon there
+    aols = AOLS(2)
+    aols.add_solution(np.array([1.0, 0.0]), np.array([1.0, -1.0]))
+    aols.add_solution(np.array([0.0, 1.0]), np.array([-1.0, 1.0]))
+    assert np.allclose(aols.marginal_weight, [0.5, 0.5])
+    # the LP reaches (1 + eps, 1 + eps): V_US = Delta = 1 + eps at the centre
+    assert aols.delta_max == pytest.approx(1 + aols.epsilon) and aols.delta_r == 1.0
+    aols.add_solution(np.array([0.5, 0.5]), np.array([1.0, -1.0]))  # nothing better there
+    assert aols.converged and aols.delta_max == pytest.approx(aols.epsilon)
+    # every corner's improvement is epsilon; at the centre V_US is epsilon too, so the
+    # ratio there is 1, as if nothing were known
+    (centre,) = np.flatnonzero(np.isclose(aols.corner_weights[:, 0], 0.5))
+    assert aols.improvements[centre] == pytest.approx(aols.bounds[centre])
+    assert relative_improvement(aols.improvements[centre], aols.bounds[centre]) == 1.0
+    assert aols.delta_r == 0.0
 
 
 def test_add_solution_reports_entry():

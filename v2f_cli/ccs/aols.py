@@ -316,11 +316,16 @@ class AOLS:
 
     @property
     def delta_r(self) -> float:
-        """Delta_max relative to |V_US| at the marginal weight (see relative_improvement)."""
+        """Delta_max relative to |V_US| at the marginal weight (see relative_improvement);
+        0 once Delta_max is within epsilon: that much is the bound's own slack at an
+        explored weight, not an improvement, and where V_US is about 0 (normalised values
+        cross zero) its ratio would read as a large gap in a converged bound."""
         k = self._marginal_index()
         if k is None:
             return 1.0
         d = self._derived()
+        if d.deltas[k] <= self.epsilon + self._atol():
+            return 0.0
         return relative_improvement(float(d.deltas[k]), float(d.bounds[k]))
 
     @property
