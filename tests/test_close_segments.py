@@ -245,3 +245,25 @@ def test_the_bench_recovers_the_whole_simplex_of_a_run_recorded_before(tmp_path)
     assert simplex_delta(folder, record) == recorded
     record.summary.refined = None  # without a refinement the checkpoint may be short
     assert simplex_delta(folder, record) is None
+
+
+def test_the_bench_counts_the_explorations_a_bound_needs_with_a_confirming_solver(tmp_path):
+    """bench.closing_need: from a run's final AOLS, S's best member answers every next
+    weight until AOLS converges; the counts follow the trace."""
+    from bench.closing_need import _first, _stays, confirm_until_converged, final_aols
+
+    assert _first(np.array([False, True, False, True])) == 1
+    assert _stays(np.array([False, True, False, True, True])) == 3
+    assert _stays(np.array([True, True])) == 0 and _stays(np.array([True, False])) is None
+    refined = TINY | {"refine_share": 0.25, "value_by": "eval", "value_episodes": 2}
+    folder, _, _ = train(refined, tmp_path / "runs")
+    record = folder.load()
+    aols = final_aols(folder.path)
+    members = aols.values.copy()
+    out = confirm_until_converged(aols, target=0.05, gap=1.0, limit=50)
+    assert (out["delta_max"], out["delta_r"]) == (record.summary.delta_max, record.summary.delta_r)
+    assert out["converged"] and np.array_equal(aols.values, members)  # no member added
+    assert out["explored"] >= 1 and out["explored"] == len(out["trace"]) - 1
+    assert out["last"]["delta_r"] == 0.0
+    ratios = [t["delta_r"] for t in out["trace"]]
+    assert all(r <= 0.05 for r in ratios[out["stays_at_target_from"] :])
