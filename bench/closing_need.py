@@ -20,17 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.front_grid import final_aols
 from v2f_cli.ccs.aols import AOLS
-from v2f_cli.registry.checkpoints import load_checkpoint
-from v2f_cli.registry.run_record import RunRecord
-
-
-def final_aols(folder: Path) -> AOLS:
-    """AOLS as the run left it, over the whole simplex."""
-    _, meta = load_checkpoint(folder / "checkpoints" / "last.pt")
-    aols = AOLS.from_dict(meta["schedule"]["aols"])
-    aols.set_region(None)
-    return aols
+from v2f_cli.registry.runs import RunFolder
 
 
 def confirm_until_converged(aols: AOLS, target: float, gap: float, limit: int) -> dict:
@@ -83,8 +75,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     rows = []
-    for folder in args.runs:
-        record = RunRecord.model_validate_json((folder / "run.json").read_text())
+    for path in args.runs:
+        folder = RunFolder(path)
+        record = folder.load()
         figures = confirm_until_converged(final_aols(folder), args.target, args.gap, args.limit)
         rows.append({"run": record.id, "env": record.env, "seed": record.seed} | figures)
     settings = {"target": args.target, "gap": args.gap, "limit": args.limit}

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from v2f_cli.ccs.aols import AOLS
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.learn.methods import method_of
 from v2f_cli.registry.eval_cache import EvalResult, load_cached
@@ -65,14 +66,19 @@ def simplex_delta(folder, record) -> dict | None:
         return {"delta_max": summary.delta_max, "delta_r": summary.delta_r}
     if summary.refined is None or not folder.last_checkpoint.is_file():
         return None
-    from v2f_cli.ccs.aols import AOLS
+    s = final_aols(folder).summary()
+    return {"delta_max": s.delta_max, "delta_r": s.delta_r}
+
+
+def final_aols(folder) -> AOLS:
+    """AOLS as a run's last checkpoint holds it, with the region lifted: over the whole
+    simplex (the run's final state when a refinement followed the phases)."""
     from v2f_cli.registry.checkpoints import load_checkpoint
 
     _, meta = load_checkpoint(folder.last_checkpoint)
     aols = AOLS.from_dict(meta["schedule"]["aols"])
     aols.set_region(None)
-    s = aols.summary()
-    return {"delta_max": s.delta_max, "delta_r": s.delta_r}
+    return aols
 
 
 def evaluations(folder, record, episodes: int, seed: int) -> dict[str, EvalResult]:

@@ -31,6 +31,8 @@ NAMES = ["target1", "target2"]
 # TINY: 16 iterations of 128 steps and no refinement, so the 2 closing iterations come
 # out of the phases: 7 each, in segments of 4 and 3, then 2 closing segments of 1.
 CLOSE = TINY | {"close_segments": 2}
+# with a refinement, so a run's last checkpoint holds its final AOLS (the bench's tests)
+REFINED = TINY | {"refine_share": 0.25, "value_by": "eval", "value_episodes": 2}
 
 
 def test_the_plan_takes_them_from_the_refinement_or_else_the_phases():
@@ -236,8 +238,7 @@ def test_the_bench_recovers_the_whole_simplex_of_a_run_recorded_before(tmp_path)
     with the region lifted is the run's final state when a refinement followed."""
     from bench.front_grid import simplex_delta
 
-    refined = TINY | {"refine_share": 0.25, "value_by": "eval", "value_episodes": 2}
-    folder, _, _ = train(refined, tmp_path / "runs")
+    folder, _, _ = train(REFINED, tmp_path / "runs")
     record = folder.load()
     recorded = {"delta_max": record.summary.delta_max, "delta_r": record.summary.delta_r}
     assert simplex_delta(folder, record) == recorded
@@ -250,15 +251,15 @@ def test_the_bench_recovers_the_whole_simplex_of_a_run_recorded_before(tmp_path)
 def test_the_bench_counts_the_explorations_a_bound_needs_with_a_confirming_solver(tmp_path):
     """bench.closing_need: from a run's final AOLS, S's best member answers every next
     weight until AOLS converges; the counts follow the trace."""
-    from bench.closing_need import _first, _stays, confirm_until_converged, final_aols
+    from bench.closing_need import _first, _stays, confirm_until_converged
+    from bench.front_grid import final_aols
 
     assert _first(np.array([False, True, False, True])) == 1
     assert _stays(np.array([False, True, False, True, True])) == 3
     assert _stays(np.array([True, True])) == 0 and _stays(np.array([True, False])) is None
-    refined = TINY | {"refine_share": 0.25, "value_by": "eval", "value_episodes": 2}
-    folder, _, _ = train(refined, tmp_path / "runs")
+    folder, _, _ = train(REFINED, tmp_path / "runs")
     record = folder.load()
-    aols = final_aols(folder.path)
+    aols = final_aols(folder)
     members = aols.values.copy()
     out = confirm_until_converged(aols, target=0.05, gap=1.0, limit=50)
     assert (out["delta_max"], out["delta_r"]) == (record.summary.delta_max, record.summary.delta_r)
