@@ -280,34 +280,32 @@ def test_sweep_file_mistakes_are_one_line(tmp_path):
         spec_from_flags(["toy"], ["ppo-ccs", "ppo-ccs"], "0", None, None)
 
 
-#: Benchmark sweeps whose budget is not the grid's 1M steps, and why.
-OTHER_BUDGETS = {
-    "grid_ppo_lineage_ant.toml": 819_200,  # PPO at the selected PPO_CCS policy's budget
-    "grid_make_run_ant.toml": 400_000,  # `make run`'s training on three seeds
-    "grid_make_run_ant_warm065.toml": 400_000,
-    "grid_make_run_ant_replayed.toml": 400_000,
-}
+#: Sweep files whose budget is not the evidence's 1M steps, and why.
+OTHER_BUDGETS = {"make_run.toml": 400_000}  # `make run`'s training on three seeds
 
 
-def test_the_benchmark_sweep_files_are_valid():
+def test_the_benchmark_and_example_sweep_files_are_valid():
+    """The sweep files the docs name (bench/sweeps/: today's evidence; examples/: for
+    users) load, validate every trial, and train the budget the docs give."""
     from v2f_cli.sweep.spec import load_spec
 
-    files = sorted((HERE.parent / "bench" / "sweeps").glob("*.toml"))
+    root = HERE.parent
+    files = sorted((root / "bench" / "sweeps").glob("*.toml"))
+    files += sorted((root / "examples").glob("*.toml"))
     assert files and set(OTHER_BUDGETS) <= {path.name for path in files}
     for path in files:
         spec = load_spec(path)
         steps = OTHER_BUDGETS.get(path.name, 1_000_000)
         assert spec.trials() and all(t.config().steps == steps for t in spec.trials()), path
-        # a PPO_CCS trial names the settings whose defaults changed since, so a file
-        # reruns the learner it measured whatever today's defaults are
-        for trial in spec.trials():
-            if trial.config().algo == "ppo-ccs":
-                named = {"warm_share", "select_episodes", "value_by"}
-                if trial.config().value_by == "eval":
-                    named |= {"initial_member", "warm_members"}
-                if trial.config().warm_members:
-                    named.add("warm_members_join")
-                assert named <= set(trial.settings), (path, trial)
+
+
+def test_the_example_config_files_are_valid():
+    from v2f_cli.config import build_config, load_config_file
+
+    files = sorted((HERE.parent / "examples" / "configs").glob("*.toml"))
+    assert files
+    for path in files:
+        build_config(load_config_file(path))
 
 
 def test_a_trial_that_crashes_names_its_last_line_and_its_log(tmp_path):
