@@ -32,15 +32,17 @@ bench: install
 	$(BIN)/python -m pip install -q -c $(VENV)/constraints.txt -e ".[dev,fast,bench]"
 	$(BIN)/python -m bench.run_all
 
-# `make run`: PPO_CCS and the two single-objective baselines on Ant (about 6 min on
-# 2 cores), then the paper's Table I and the explanation of the PPO_CCS run, in ./runs.
+# `make run`: PPO_CCS and three single-objective baselines on Ant, PPO on Rfor and on
+# Rsurv (the paper's) and on the env's own reward (the fair one: PPO_CCS's selected
+# policy trains mostly under it), then the paper's Table I with a column for each and
+# the explanation of the PPO_CCS run, in ./runs.
 # The default 512 steps per copy per update (8 minibatches of 512): at 400k steps the
 # warm start gets 64 updates; at 1024 steps per copy (24 updates, the warm start then on
 # half the budget) its members stood.
-# A tiny version: make run RUN_ENV=toy RUN_BASELINES="target1 target2" RUN_STEPS=2048 \
+# A tiny version: make run RUN_ENV=toy RUN_BASELINES="target1 target2 env" RUN_STEPS=2048 \
 #   RUN_NUM_STEPS=64 RUN_ENVS=4
 RUN_ENV ?= ant
-RUN_BASELINES ?= forward survive
+RUN_BASELINES ?= forward survive env
 RUN_STEPS ?= 400000
 RUN_NUM_STEPS ?= 512
 RUN_ENVS ?= 8

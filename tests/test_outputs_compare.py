@@ -48,6 +48,21 @@ def test_default_is_latest_run_of_each_label_with_cached_numbers(runs):
         assert col["std"] == [*blob["std"], blob["scalar_std"], blob["length_std"]]
 
 
+def test_make_runs_comparison_has_a_column_for_ppo_on_the_env_reward(runs):
+    """`make run` trains PPO on the env reward beside the paper's two baselines; its
+    `v2f compare --env` takes the latest run of every label, so that one gets a column."""
+    root, ccs, ppo = runs
+    train = ["train", "toy", "--algo", "ppo", "--objective", "env", "--steps", "512"]
+    result = runner.invoke(app, [*train, "--envs", "4", "--num-steps", "64"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(compare("--env", "toy"))
+    labels = [c["label"] for c in data["columns"]]
+    assert labels == ["PPO (R1)", "PPO (env reward)", "PPO_CCS"]
+    env_ppo = data["columns"][1]["runs"][0]["run"]
+    assert env_ppo not in (ccs, ppo)
+    assert RunFolder(root / env_ppo).load().config["objective"] == "env"
+
+
 def test_every_format_carries_the_same_numbers(runs):
     data = json.loads(compare())
     every = list(csv.DictReader(io.StringIO(compare(fmt="csv"))))

@@ -27,6 +27,7 @@ from v2f_cli.commands.options import (
 )
 from v2f_cli.commands.progress import episode_bar
 from v2f_cli.errors import UserError
+from v2f_cli.number_text import general
 from v2f_cli.registry.runs import open_run, resolve_runs_dir
 
 if TYPE_CHECKING:
@@ -62,7 +63,7 @@ def ccs_table(result: dict, points: np.ndarray) -> Table:
     for name in result["objectives"]:
         table.add_column(escape(name), justify="right")
     for i in result["ccs"]:
-        table.add_row(str(i), *(f"{x:.6g}" for x in points[i]))
+        table.add_row(str(i), *(general(x, 6) for x in points[i]))
     return table
 
 
@@ -70,7 +71,7 @@ def corners_table(result: dict) -> Table:
     """The corner weights of V*_CCS with the value reached at each."""
     from v2f_cli.report.corner_table import corner_weights_table
 
-    values = [f"{c:.6g}" for c in result["values_at_corners"]]
+    values = [general(c, 6) for c in result["values_at_corners"]]
     return corner_weights_table(
         "Corner weights", result["objectives"], result["corner_weights"], {"V*(w)": values}
     )
@@ -138,8 +139,8 @@ def ccs(
     console = stdout_console()
     console.print(ccs_table(result, data.points))
     console.print(corners_table(result))
-    ref_text = ", ".join(f"{x:.6g}" for x in result["reference_point"])
-    console.print(f"hypervolume {result['hypervolume']:.6g} (reference point {ref_text})")
+    ref_text = ", ".join(general(x, 6) for x in result["reference_point"])
+    console.print(f"hypervolume {general(result['hypervolume'], 6)} (reference point {ref_text})")
 
 
 def _ccs_of_run(
@@ -174,4 +175,9 @@ def _ccs_of_run(
     for line in ccs_report.summary_lines(data):
         console.print(line)
     if plot is not None:
+        from v2f_cli.report.plots import w_note
+
         console.print(f"plot written to {plot}")
+        note = w_note(data)
+        if note is not None:
+            console.print(note)

@@ -15,6 +15,7 @@ from v2f_cli.commands.console import print_json, stdout_console
 from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.options import RunsDir, TableOrJson, TableOrJsonFormat
 from v2f_cli.errors import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
+from v2f_cli.number_text import fixed
 from v2f_cli.registry.runs import _writable_runs_dir, resolve_runs_dir
 
 STATUS_STYLE = {"finished": "green", "failed": "red", "interrupted": "yellow", "running": "cyan"}
@@ -36,7 +37,7 @@ def trials_table(views, title: str) -> Table:
             f"[{style}]{t.status}[/]",
             "" if v.steps is None else f"{v.steps:,}",
             "" if v.sps is None else f"{v.sps:,}",
-            "" if v.env_return is None else f"{v.env_return:.1f}",
+            "" if v.env_return is None else fixed(v.env_return, 1),
             t.run or "",
         )
     table.caption = "return: the sum of the latest training returns per objective"

@@ -17,16 +17,17 @@ from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.options import RunsDir
 from v2f_cli.config import TrainConfig, build_config, config_toml, load_config_file
 from v2f_cli.errors import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
+from v2f_cli.number_text import fixed, vector
+from v2f_cli.registry.run_record import RunSummary
 from v2f_cli.registry.runs import open_run, resolve_runs_dir, training_lock
+from v2f_cli.report.bound_text import bound_meaning, delta_max_text, delta_r_note, delta_r_text
 
 if TYPE_CHECKING:
     from v2f_cli.learn.trainer import Progress
 
 
 def _fmt(values: list[float] | None, digits: int = 2) -> str:
-    if values is None:
-        return "-"
-    return "[" + ", ".join(f"{v:.{digits}f}" for v in values) + "]"
+    return "-" if values is None else vector(values, digits)
 
 
 def progress_table(p: Progress, names: list[str]) -> Table:
@@ -37,12 +38,12 @@ def progress_table(p: Progress, names: list[str]) -> Table:
     table.add_row("steps/s", f"{p.steps_per_second:,.0f}")
     table.add_row(f"returns ({', '.join(names)})", _fmt(p.recent_returns))
     table.add_row("IORM row", _fmt(p.weight, 3))
-    table.add_row("Delta_r", "-" if p.delta_r is None else f"{p.delta_r:.4f}")
+    table.add_row("Delta_r", "-" if p.delta_r is None else fixed(p.delta_r, 4))
     return table
 
 
 def progress_line(p: Progress) -> str:
-    dr = "-" if p.delta_r is None else f"{p.delta_r:.4f}"
+    dr = "-" if p.delta_r is None else fixed(p.delta_r, 4)
     return (
         f"iter {p.iteration}/{p.iterations} phase {p.phase}/{p.phases} ({p.objective}) "
         f"step {p.step} sps {p.steps_per_second:.0f} returns {_fmt(p.recent_returns)} "
@@ -50,7 +51,22 @@ def progress_line(p: Progress) -> str:
     )
 
 
+def bound_rows(s: RunSummary) -> list[tuple[str, str]]:
+    """AOLS's final bound: the absolute gap and what it means first, Delta_r beside it."""
+    whole = s.final_bound is not None  # else a record's bound of its last phase's region
+    converged = s.final_bound is not None and s.final_bound.converged
+    scope = "whole simplex" if whole else "last phase's region"
+    return [
+        (f"final Delta_max ({scope})", delta_max_text(s.delta_max)),
+        ("  what it means", bound_meaning(s.delta_max, whole, converged)),
+        ("  Delta_r", delta_r_text(s.delta_r)),
+        *(("", note) for note in delta_r_note(s.delta_max, s.delta_r)),
+    ]
+
+
 def summary_table(record, folder_path) -> Table:
+    from v2f_cli.learn.methods import method_of  # loaded with training, not at start-up
+
     table = Table(title=f"Run {record.id}: {record.label} on {record.env} ({record.status})")
     table.add_column("item")
     table.add_column("value")
@@ -60,23 +76,24 @@ def summary_table(record, folder_path) -> Table:
         table.add_row("objective scales", _fmt(record.objective_scales, 4))
     s = record.summary
     if s.ccs:
-        table.add_row("CCS members", str(len(s.ccs)))
+        table.add_row("CCS members (S)", str(len(s.ccs)))
         for m in s.ccs:
             mark = " (selected)" if m.snapshot == s.selected else ""
             w = "untrained" if m.weight is None else _fmt(m.weight, 3)
             table.add_row(
-                f"  {m.snapshot}{mark}", f"returns {_fmt(m.raw)}  w {w}  U {m.utility:.2f}"
+                f"  {m.snapshot}{mark}", f"returns {_fmt(m.raw)}  w {w}  U {fixed(m.utility)}"
             )
-        if s.delta_r is not None:  # over the whole simplex since final_bound exists
-            scope = " (whole simplex)" if s.final_bound is not None else ""
-            table.add_row(f"final Delta_r{scope}", f"{s.delta_r:.4f}")
+        for item, value in bound_rows(s):
+            table.add_row(item, value)
+    elif not method_of(record.algo).has_ccs:
+        table.add_row("final bound", "none: single-objective PPO keeps no CCS for AOLS to bound")
     if s.refined is not None:
         r = s.refined
         mark = " (selected)" if r.snapshot == s.selected else ""
         table.add_row(
             f"refined{mark}",
             f"{r.snapshot}: {r.start or 'the policy as it was'} + {r.steps:,} steps under "
-            f"--prefer; returns {_fmt(r.raw)}  U {r.utility:.2f}",
+            f"--prefer; returns {_fmt(r.raw)}  U {fixed(r.utility)}",
         )
     if s.selected:
         table.add_row("selected policy", s.selected)

@@ -17,6 +17,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from v2f_cli.envs.behaviour import BehaviourSpec, EpisodeMotion
+from v2f_cli.number_text import fixed
 
 #: How episodes that terminate early are phrased when the preset says nothing.
 NEUTRAL_TERMINATED = "ended early after about {steps} steps"
@@ -81,7 +82,7 @@ def motion_phrase(spec: BehaviourSpec | None, b: BehaviourSummary) -> str | None
     motion is measured (or the speed is not a number)."""
     if spec is None or b.speed is None or not np.isfinite(b.speed):
         return None
-    speed = {"speed": f"{b.speed:.2f}", "abs_speed": f"{abs(b.speed):.2f}"}
+    speed = {"speed": fixed(b.speed), "abs_speed": fixed(abs(b.speed))}
     return spec.band(b.speed).phrase.format(**speed)
 
 
@@ -109,9 +110,9 @@ def measured_numbers(spec: BehaviourSpec | None, b: BehaviourSummary) -> str:
         return f"episodes of {over}"
     phrase = spec.band(b.speed).phrase
     shown = "{speed}" in phrase or "{abs_speed}" in phrase
-    speed = "" if shown else f"{b.speed:.2f} {spec.speed_unit}, "
+    speed = "" if shown else f"{fixed(b.speed)} {spec.speed_unit}, "
     way = "forward" if b.displacement >= 0 else "backward"
-    return f"{speed}{abs(b.displacement):.2f} {spec.distance_unit} {way} over {over}"
+    return f"{speed}{fixed(abs(b.displacement))} {spec.distance_unit} {way} over {over}"
 
 
 def same_behaviour(spec: BehaviourSpec | None, a: BehaviourSummary, b: BehaviourSummary) -> bool:

@@ -47,6 +47,8 @@ from v2f_cli.explain.behaviour import (
     same_behaviour,
 )
 from v2f_cli.explain.noise import NOISE_Z, difference_noise
+from v2f_cli.number_text import fixed as format_value
+from v2f_cli.number_text import signed as format_signed
 
 #: Most decimals a number is given to make a nonzero change or a utility gap visible.
 MAX_DECIMALS = 12
@@ -55,22 +57,6 @@ Change = Literal["improve", "worsen", "unchanged"]
 
 
 # ---------------------------------------------------------------- formatting
-
-
-def format_value(x: float, decimals: int = 2) -> str:
-    """``x`` rounded to ``decimals``, never ``-0.00``."""
-    text = f"{float(x):.{decimals}f}"
-    if text.startswith("-") and float(text) == 0:
-        text = text[1:]
-    return text
-
-
-def format_signed(x: float, decimals: int = 2) -> str:
-    """``x`` rounded to ``decimals`` with an explicit sign: ``+1.93``, ``-0.42``."""
-    text = format_value(abs(float(x)), decimals)
-    if float(text) == 0:
-        return text
-    return ("+" if x > 0 else "-") + text
 
 
 def change_of(delta: float, chosen: float, value: float) -> Change:

@@ -20,10 +20,12 @@ from v2f_cli.errors import UserError
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.records import TOPIC_CCS, TOPIC_IORM, CcsRecord, IormRecord
 from v2f_cli.learn.schedule import is_warm_snapshot
+from v2f_cli.number_text import fixed, vector
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.registry.run_record import FinalBound, RunRecord
 from v2f_cli.registry.runs import RunFolder, shown_status
+from v2f_cli.report.bound_text import bound_meaning, delta_max_text, delta_r_note, delta_r_text
 from v2f_cli.report.corner_table import corner_weights_table
 from v2f_cli.report.front import FrontScale, front_quality, front_scale, scale_note
 
@@ -137,11 +139,23 @@ def front_data(
 
 
 def _num(x: float | None, digits: int = 4) -> str:
-    return "inf" if x is None else f"{x:.{digits}f}"
+    return "inf" if x is None else fixed(x, digits)
 
 
 def _vec(xs: list[float], digits: int = 3) -> str:
-    return "[" + ", ".join(f"{x:.{digits}f}" for x in xs) + "]"
+    return vector(xs, digits)
+
+
+def kept_values(data: dict) -> str:
+    """Which returns the values S keeps are the mean of (what AOLS got at a segment's end)."""
+    if data.get("value_by") == "eval":
+        from v2f_cli.learn.selection import VALUE_SEED  # torch: only for such runs
+
+        return (
+            f"of {data['value_episodes']} deterministic replays from seed {VALUE_SEED}, "
+            "value_by = eval"
+        )
+    return "of the training episodes that ended in its last iteration"
 
 
 def members_table(data: dict) -> Table:
@@ -156,19 +170,11 @@ def members_table(data: dict) -> Table:
         name = f"{m['snapshot']} (selected)" if m["selected"] else m["snapshot"]
         table.add_row(
             name,
-            *(f"{v:.2f}" for v in m["raw"]),
+            *(fixed(v) for v in m["raw"]),
             "untrained" if m["weight"] is None else _vec(m["weight"]),
-            "-" if m["utility"] is None else f"{m['utility']:.2f}",
+            "-" if m["utility"] is None else fixed(m["utility"]),
         )
-    if data.get("value_by") == "eval":
-        from v2f_cli.learn.selection import VALUE_SEED  # torch: only for such runs
-
-        measured = (
-            f"of {data['value_episodes']} deterministic replays from seed {VALUE_SEED}, "
-            "value_by = eval"
-        )
-    else:
-        measured = "of the training episodes that ended in its last iteration"
+    measured = kept_values(data)
     untrained = [m["snapshot"] for m in data["members"] if m["weight"] is None]
     if untrained:  # initial_member: measured before training, like a segment's end
         measured += f"; {', '.join(untrained)}: the untrained policy, before training"
@@ -243,13 +249,14 @@ def summary_lines(data: dict) -> list[str]:
         quality = (
             f"front quality of {front['policies']} "
             f"evaluated policies ({front['episodes']} episodes from seed {front['seed']}): "
-            f"hypervolume {front['hypervolume']:.4f}, expected utility "
-            f"{front['expected_utility']:.4f}; {scale_note(FrontScale(**front['scale']))}"
+            f"hypervolume {fixed(front['hypervolume'], 4)}, expected utility "
+            f"{fixed(front['expected_utility'], 4)}; {scale_note(FrontScale(**front['scale']))}"
         )
     return [
         f"{bound_scope(data)}: marginal weight {'none' if mw is None else _vec(mw, 4)}; "
-        f"Delta_max {_num(data['delta_max'], 5)}, Delta_r {_num(data['delta_r'])}"
-        + (" (converged)" if data["converged"] else ""),
+        f"Delta_max {delta_max_text(data['delta_max'])}; "
+        f"Delta_r {delta_r_text(data['delta_r'])}",
+        bound_meaning(data["delta_max"], data.get("bound_over") == "simplex", data["converged"]),
         *delta_r_note(data["delta_max"], data["delta_r"]),
         f"selected policy {data['selected'] or 'none yet'}",
         *refined_lines(data.get("refined"), data["selected"]),
@@ -264,18 +271,6 @@ def bound_scope(data: dict) -> str:
     return "at the last record, inside its phase's region"
 
 
-def delta_r_note(delta_max: float | None, delta_r: float | None) -> list[str]:
-    """Why a Delta_r above 1 is not a large gap: it divides by |V_US| at the marginal
-    weight, and normalised values cross zero, so a bound near zero inflates it."""
-    if delta_max is None or delta_r is None or delta_r <= 1.0 or delta_max <= 0:
-        return []
-    bound = delta_max / delta_r
-    return [
-        f"Delta_r is Delta_max / |V_US|, and |V_US| at the marginal weight is {bound:.4g}: "
-        "near zero, so the ratio is large; Delta_max is the gap in normalised units"
-    ]
-
-
 def refined_lines(refined: dict | None, selected: str | None) -> list[str]:
     """The preference refinement's policy, which is reported beside S, not in it."""
     if refined is None:
@@ -285,5 +280,5 @@ def refined_lines(refined: dict | None, selected: str | None) -> list[str]:
     return [
         f"refined policy {refined['snapshot']} ({chosen}): {start} trained "
         f"{refined['steps']:,} more steps under the preference; utility "
-        f"{refined['utility']:.2f} by the rule S was ranked by (not a member of S)"
+        f"{fixed(refined['utility'])} by the rule S was ranked by (not a member of S)"
     ]

@@ -27,6 +27,7 @@ from rich.table import Table
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.methods import method_of
+from v2f_cli.number_text import fixed
 from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, list_runs, open_run, shown_status
@@ -342,18 +343,23 @@ def _header(col: ComparisonColumn) -> str:
 
 
 def _cell(col: ComparisonColumn, i: int, digits: int = 2) -> str:
-    return f"{col.mean[i]:.{digits}f} ± {col.std[i]:.{digits}f}"
+    return f"{fixed(col.mean[i], digits)} ± {fixed(col.std[i], digits)}"
 
 
 #: The front-quality rows under the objectives: (name, cell of a column).
 FRONT_ROWS = (
-    ("hypervolume", lambda c: f"{c.front.hypervolume_mean:.4f} ± {c.front.hypervolume_std:.4f}"),
+    (
+        "hypervolume",
+        lambda c: f"{fixed(c.front.hypervolume_mean, 4)} ± {fixed(c.front.hypervolume_std, 4)}",
+    ),
     (
         "expected utility",
-        lambda c: f"{c.front.expected_utility_mean:.4f} ± {c.front.expected_utility_std:.4f}",
+        lambda c: (
+            f"{fixed(c.front.expected_utility_mean, 4)} ± {fixed(c.front.expected_utility_std, 4)}"
+        ),
     ),
-    ("hypervolume, union", lambda c: f"{c.front.union.hypervolume:.4f}"),
-    ("expected utility, union", lambda c: f"{c.front.union.expected_utility:.4f}"),
+    ("hypervolume, union", lambda c: fixed(c.front.union.hypervolume, 4)),
+    ("expected utility, union", lambda c: fixed(c.front.union.expected_utility, 4)),
     ("policies, union", lambda c: str(c.front.union.policies)),
 )
 FRONT_CAPTION = (
@@ -429,7 +435,7 @@ def to_latex(data: Comparison) -> str:
         r"\midrule",
     ]
     for i, row in enumerate(data.rows):
-        cells = [f"${c.mean[i]:.2f} \\pm {c.std[i]:.2f}$" for c in cols]
+        cells = [f"${fixed(c.mean[i])} \\pm {fixed(c.std[i])}$" for c in cols]
         out.append(latex_escape(row) + " & " + " & ".join(cells) + r" \\")
     out.append(r"\midrule")
     for name, cell in FRONT_ROWS:

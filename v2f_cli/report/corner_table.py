@@ -9,6 +9,8 @@ from __future__ import annotations
 from rich.markup import escape
 from rich.table import Table
 
+from v2f_cli.number_text import fixed
+
 
 def corner_weights_table(
     title: str, names: list[str], weights: list, extra: dict[str, list[str]]
@@ -22,5 +24,5 @@ def corner_weights_table(
     for header in extra:
         table.add_column(header, justify="right")
     for k, w in enumerate(weights):
-        table.add_row(*(f"{x:.4f}" for x in w), *(cells[k] for cells in extra.values()))
+        table.add_row(*(fixed(x, 4) for x in w), *(cells[k] for cells in extra.values()))
     return table

@@ -6,6 +6,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from v2f_cli.explain.behaviour import BehaviourSummary, summarize_behaviour
+from v2f_cli.number_text import fixed
 from v2f_cli.registry.eval_cache import EvalResult, Evaluated
 from v2f_cli.registry.run_record import RunRecord
 
@@ -17,7 +18,7 @@ def behaviour_of(result: EvalResult) -> BehaviourSummary:
 
 def pm(mean: float, std: float, digits: int = 2) -> str:
     """``mean ± std`` as tables print it."""
-    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+    return f"{fixed(mean, digits)} ± {fixed(std, digits)}"
 
 
 def eval_table(record: RunRecord, evaluated: list[Evaluated]) -> Table:
@@ -42,7 +43,7 @@ def eval_table(record: RunRecord, evaluated: list[Evaluated]) -> Table:
         r = e.result
         b = behaviour_of(r)
         name = f"{r.policy} (selected)" if r.policy == selected else r.policy
-        speed = [f"{b.speed:.2f}"] if moves and b.speed is not None else ([""] if moves else [])
+        speed = [fixed(b.speed)] if moves and b.speed is not None else ([""] if moves else [])
         table.add_row(
             name,
             *(pm(m, s) for m, s in zip(r.mean, r.std, strict=True)),

@@ -26,6 +26,7 @@ from v2f_cli.explain.noise import difference_noise
 from v2f_cli.explain.templates import explain
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.selection import SELECTION_SEED, VALUE_SEED
+from v2f_cli.number_text import fixed, general, signed
 from v2f_cli.registry.eval_cache import Evaluated
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.report.eval_table import behaviour_of
@@ -66,9 +67,9 @@ def selection_note(
         if record.summary.refined is not None:
             recorded[record.summary.refined.snapshot] = record.summary.refined.utility_selection
         shown = [
-            f"{name} {recorded[name]:.2f}"
+            f"{name} {fixed(utility)}"
             for name in [chosen, *better]
-            if recorded.get(name) is not None
+            if (utility := recorded.get(name)) is not None
         ]
         utilities = f" (utilities there: {', '.join(shown)})" if shown else ""
         if (n, SELECTION_SEED) == (episodes, seed):
@@ -215,7 +216,7 @@ def parameters_table(data: dict) -> Table:
         ("max_v", "--max-v"),
         ("max_count", "--max-count"),
     ):
-        cells = [str(x) if key == "max_count" else f"{x:.4g}" for x in params[key]]
+        cells = [str(x) if key == "max_count" else general(x) for x in params[key]]
         source = "default" if key in params["defaulted"] else "given"
         table.add_row(option, *cells, source)
     return table
@@ -234,11 +235,11 @@ def candidates_table(data: dict) -> Table:
     table.add_column("utility", justify="right")
     chosen = exp["chosen"]
     table.add_row(
-        chosen["id"], "chosen", *(f"{v:.2f}" for v in chosen["values"]), f"{chosen['utility']:.2f}"
+        chosen["id"], "chosen", *(fixed(v) for v in chosen["values"]), fixed(chosen["utility"])
     )
     for a in exp["alternatives"]:
-        cells = [f"{v:.2f} ({d:+.2f})" for v, d in zip(a["values"], a["deltas"], strict=True)]
+        cells = [f"{fixed(v)} ({signed(d)})" for v, d in zip(a["values"], a["deltas"], strict=True)]
         role = f"alternative for {a['objective_name']}"
-        table.add_row(a["id"], role, *cells, f"{a['utility']:.2f}")
+        table.add_row(a["id"], role, *cells, fixed(a["utility"]))
     table.caption = "mean undiscounted raw returns; (change against the chosen policy)"
     return table

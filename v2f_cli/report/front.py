@@ -25,6 +25,7 @@ from pydantic import BaseModel
 
 from v2f_cli.ccs.metrics import eum_weights, expected_utility, hypervolume
 from v2f_cli.envs.presets import EnvPreset
+from v2f_cli.number_text import general
 
 #: The expected utility's weights: this many Dirichlet(1) simplex weights, seed EU_SEED.
 EU_WEIGHTS = 100
@@ -73,8 +74,8 @@ def front_quality(values: np.ndarray, scale: FrontScale) -> FrontQuality:
 
 def scale_note(scale: FrontScale) -> str:
     """One line that says how the figures were normalised."""
-    ref = ", ".join(f"{x:.4g}" for x in scale.reference)
-    span = ", ".join(f"{x:.4g}" for x in scale.span)
+    ref = ", ".join(general(x) for x in scale.reference)
+    span = ", ".join(general(x) for x in scale.span)
     where = "the env preset's" if scale.source == "preset" else "the range of these policies'"
     return (
         f"front quality on objectives normalised by {where} reference ({ref}) and spans "
