@@ -133,7 +133,8 @@ def ccs_figure(data: dict, path: Path) -> Path:
     chosen = [k for k, m in enumerate(members) if m["selected"]]
     outside = "" if chosen or not data["selected"] else f"; selected {data['selected']}: not in S"
     for c, (i, j) in enumerate(pairs):
-        ax = fig.add_subplot(grid[1, c])
+        span = cols // len(pairs)  # fewer pairs than heatmaps: each pair gets more width
+        ax = fig.add_subplot(grid[1, c * span : (c + 1) * span])
         ax.scatter(raw[:, i], raw[:, j], color="tab:blue", label="S (CCS members)")
         for k, m in enumerate(members):
             # Offset, so that the marker does not hide the label's first letters.
@@ -168,10 +169,10 @@ def ccs_figure(data: dict, path: Path) -> Path:
         ax.set_xticks(range(n), shorts, fontsize=7)
         ax.set_yticks(range(n), [f"row {k} ({s})" for k, s in enumerate(shorts)], fontsize=7)
         when = "first record, phase" if r is moments.first else "end of phase"
-        ax.set_title(f"W at the {when} {r['phase']} (step {r['step']})", fontsize=9)
+        ax.set_title(f"W, {when} {r['phase']}\n(step {r['step']})", fontsize=9)
     note = w_note(data)
     if note is not None:
-        fig.text(0.5, 0.0, note, ha="center", va="bottom", fontsize=9, color="tab:red")
+        fig.supxlabel(note, fontsize=9, color="tab:red")  # the layout keeps room for it
     if not moments.shown:
         ax = fig.add_subplot(grid[2, 0])
         ax.text(0.5, 0.5, "no /iorm records", ha="center", va="center")
