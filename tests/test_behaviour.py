@@ -25,7 +25,7 @@ from v2f_cli.explain.behaviour import (
     summarize_behaviour,
 )
 from v2f_cli.explain.templates import plan_sentence
-from v2f_cli.learn.evaluate import run_episodes
+from v2f_cli.learn.episodes import run_episodes
 
 SLIDER = "V2fTestSlider-v0"
 DT = 0.05

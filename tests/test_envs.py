@@ -46,6 +46,7 @@ def test_toy_autoreset_has_no_dummy_transition():
     preset = get_preset("toy")
     horizon = preset.kwargs["horizon"]
     env = VectorRewardEnv(preset, 3)
+    assert env.pipeline() is None  # a rollout steps every copy together
     obs = env.reset(seed=0)
     assert np.allclose(obs[:, 0], 0.0)
     for t in range(1, 3 * horizon + 1):

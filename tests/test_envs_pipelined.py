@@ -82,6 +82,32 @@ def test_same_policy_same_trajectories_as_the_lockstep_engine():
     assert any((r["done"] & ~r["terminated"]).any() for r in piped)  # truncations
 
 
+def test_the_collector_steps_through_the_pipeline_the_engine_hands_out(monkeypatch):
+    """The rollout learns how to step from the VectorEnv protocol: the pipelined
+    engine hands out its pipeline, which the collector drives instead of ``step``;
+    the lockstep engine hands out none."""
+    preset = short_ant(50)
+    assert EnvPoolVectorEnv(preset, 2, 1).pipeline() is None
+    env = PipelinedEnvPool(preset, 4, 2)
+    assert env.pipeline() is env
+    received = []
+    receive = env.receive
+
+    def counted():
+        received.append(1)
+        return receive()
+
+    def no_step(actions):
+        raise AssertionError("the pipelined rollout stepped every copy together")
+
+    collector = RolloutCollector(env, None, 10)
+    collector.start(0)
+    monkeypatch.setattr(env, "receive", counted)
+    monkeypatch.setattr(env, "step", no_step)
+    collector.collect(sharp_policy(0.0), np.ones(4))
+    assert len(received) >= 10 * 4 // env.batch
+
+
 @pytest.mark.parametrize("batch", [1, 3, 5, 7])
 def test_the_batch_size_changes_no_number(batch):
     """How many copies a batch returns decides only when Python acts, never what it

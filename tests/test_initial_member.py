@@ -19,7 +19,7 @@ from v2f_cli.config import build_config
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
-from v2f_cli.learn.evaluate import run_episodes
+from v2f_cli.learn.episodes import run_episodes
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
 from v2f_cli.learn.selection import VALUE_SEED

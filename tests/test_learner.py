@@ -182,7 +182,7 @@ def test_rollout_stores_the_policys_own_logprobs_and_values():
 
 def test_selection_replays_each_member_on_held_out_seeds(isolated_runs_dir):
     from v2f_cli.envs.presets import get_preset
-    from v2f_cli.learn.evaluate import run_episodes
+    from v2f_cli.learn.episodes import run_episodes
     from v2f_cli.learn.selection import SELECTION_SEED
 
     folder, _, _ = train(TINY | {"select_episodes": 3}, isolated_runs_dir)

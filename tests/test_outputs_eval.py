@@ -61,7 +61,7 @@ def test_cache_hit_does_not_simulate(runs, monkeypatch):
     def no_simulation(*args, **kwargs):
         raise AssertionError("a cache hit must not simulate")
 
-    monkeypatch.setattr("v2f_cli.learn.evaluate.run_episodes", no_simulation)
+    monkeypatch.setattr("v2f_cli.learn.replays.run_episodes", no_simulation)
     second = eval_json(ccs, "--episodes", "2")["results"][0]
     assert second["cached"] and second["mean"] == first["mean"]
     assert (cache.stat().st_mtime_ns, log.stat().st_mtime_ns) == stamps

@@ -13,7 +13,7 @@ from outputs_runs import one_error_line
 from typer.testing import CliRunner
 
 from v2f_cli.cli import app
-from v2f_cli.envs import pixels
+from v2f_cli.envs import pixels, render_probe
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.learn import cnn
 from v2f_cli.learn import records as rec
@@ -109,14 +109,12 @@ def test_pixel_mistakes_are_one_line_and_exit_2(tmp_path):
 
 
 def test_a_failing_renderer_is_one_line_that_names_the_fix(monkeypatch):
-    from v2f_cli.envs import vector
-
     def no_gl(*args, **kwargs):
         raise RuntimeError("eglInitialize failed")
 
-    monkeypatch.setattr(vector, "make_single_env", no_gl)
-    monkeypatch.setattr(pixels, "_probed", {})
-    problem = pixels.rendering_problem(get_preset("ant"))
+    monkeypatch.setattr(render_probe, "make_single_env", no_gl)
+    monkeypatch.setattr(render_probe, "_probed", {})
+    problem = render_probe.rendering_problem(get_preset("ant"))
     assert problem is not None and "\n" not in problem
     assert "eglInitialize failed" in problem
     assert "MUJOCO_GL=egl EGL_PLATFORM=surfaceless" in problem and "libegl" in problem
@@ -135,7 +133,7 @@ def short_ant(tmp_path, monkeypatch):
     folder.mkdir()
     (folder / f"{SHORT}.json").write_text(json.dumps(preset))
     monkeypatch.setenv("V2F_PRESETS_PATH", str(folder))
-    problem = pixels.rendering_problem(get_preset(SHORT))
+    problem = render_probe.rendering_problem(get_preset(SHORT))
     if problem is not None:
         pytest.skip(f"rendering is unavailable here: {problem}")
     return get_preset(SHORT)

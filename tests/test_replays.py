@@ -10,7 +10,7 @@ import torch
 
 from v2f_cli.config import TrainConfig
 from v2f_cli.envs.presets import get_preset
-from v2f_cli.learn.evaluate import run_episodes
+from v2f_cli.learn.episodes import run_episodes
 from v2f_cli.learn.model_spec import build_network, network_spec
 from v2f_cli.learn.normalize import ObsNormalizer
 from v2f_cli.learn.replays import PARALLEL_FROM_STEPS, WORKERS_ENV, play_policies, replay_workers

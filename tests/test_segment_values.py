@@ -10,7 +10,7 @@ from learner_helpers import TINY, assert_seeded_and_resumes, ccs_records, log_wi
 from v2f_cli.config import build_config
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.learn import records as rec
-from v2f_cli.learn.evaluate import run_episodes
+from v2f_cli.learn.episodes import run_episodes
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.selection import VALUE_SEED
 from v2f_cli.learn.snapshots import load_snapshot

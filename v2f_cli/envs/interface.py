@@ -5,7 +5,9 @@ through :class:`VectorEnv`; nothing outside an engine reads its private state.
 Every engine resets a finished copy in the *same* step (the learner gets the
 real last transition, the true final observation and the next episode's first
 observation, never a dummy) and keeps termination and truncation apart, as
-Gymnasium's TimeLimit gives them.
+Gymnasium's TimeLimit gives them. An engine that can step each copy as soon as
+its last step is back hands out a :class:`StepPipeline`, which the rollout
+drives instead of ``step``; the rollout never asks which engine it has.
 """
 
 from __future__ import annotations
@@ -38,6 +40,56 @@ class StepResult:
     episodes: list[Episode] = field(default_factory=list)
 
 
+@dataclass
+class Arrivals:
+    """What one batch of a :class:`StepPipeline` brought back.
+
+    A stepped copy's fields follow :class:`StepResult` (``obs`` is its next
+    observation; no reset has happened yet). A copy whose reset was asked for
+    by :meth:`StepPipeline.send_resets` comes back in ``reset_ids`` with its
+    new episode's first observation.
+    """
+
+    step_ids: np.ndarray  # (K,) copies whose step came back
+    obs: np.ndarray  # (K, D) their next observations (the true last one where done)
+    rewards: np.ndarray  # (K, I)
+    scalar_rewards: np.ndarray  # (K,)
+    terminated: np.ndarray  # (K,) bool
+    truncated: np.ndarray  # (K,) bool, by v2f's time limit
+    episodes: list[Episode]
+    reset_ids: np.ndarray  # (R,) copies whose reset came back
+    reset_obs: np.ndarray  # (R, D)
+
+
+class StepPipeline(Protocol):
+    """Copies stepped one by one, each as soon as its last step is back: a rollout
+    sends a copy its next action on its arrival instead of waiting for all N.
+
+    The copies drift apart in time, so the caller keeps each copy's own step count,
+    and resets a copy that finished (``send_resets``) before stepping it again.
+    """
+
+    def send_steps(self, ids: np.ndarray, actions: np.ndarray) -> None:
+        """Step copies ``ids`` (none of which has an operation in flight)."""
+        ...
+
+    def send_resets(self, ids: np.ndarray) -> None:
+        """Start a new episode in copies ``ids`` (none with an operation in flight)."""
+        ...
+
+    def busy(self) -> bool:
+        """Whether any copy has an operation in flight."""
+        ...
+
+    def receive(self) -> Arrivals:
+        """Wait for the next batch of finished operations."""
+        ...
+
+    def finish_rollout(self, num_steps: int) -> None:
+        """After a rollout of ``num_steps`` per copy, every copy idle."""
+        ...
+
+
 class VectorEnv(Protocol):
     """N copies of one preset stepped together, with reward vectors."""
 
@@ -61,6 +113,11 @@ class VectorEnv(Protocol):
         ...
 
     def step(self, actions: np.ndarray) -> StepResult: ...
+
+    def pipeline(self) -> StepPipeline | None:
+        """The engine's stepping of copies as each comes back, which a rollout uses
+        instead of ``step``; None: the engine steps every copy together."""
+        ...
 
     def get_state(self) -> dict:
         """What a checkpoint needs to continue stepping (JSON-able)."""

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from v2f_cli.envs.interface import Episode, EpisodeTracker, StepResult
+from v2f_cli.envs.interface import Arrivals, Episode, EpisodeTracker, StepPipeline, StepResult
 from v2f_cli.envs.presets import EnvPreset
 
 INSTALL_HINT = "install the 'fast' extra: pip install 'v2f[fast]'"
@@ -273,6 +273,9 @@ class EnvPoolVectorEnv:
             self._obs.copy(), rewards, scalar, terminated, truncated, final_obs, episodes
         )
 
+    def pipeline(self) -> StepPipeline | None:
+        return None  # each step waits for all copies: PipelinedEnvPool overlaps them
+
     # --- checkpoints: a step count, not a simulator state ---------------------------
 
     def get_state(self) -> dict:
@@ -299,29 +302,9 @@ def pipeline_batch(num_envs: int, threads: int) -> int:
     return max(1, num_envs - max(1, min(threads, num_envs)))
 
 
-@dataclass
-class Arrivals:
-    """What one EnvPool batch brought back for the learner's copies (spares dropped).
-
-    A stepped copy's fields follow :class:`StepResult` (``obs`` is its next
-    observation; no reset has happened yet). A copy whose reset was asked for
-    by :meth:`PipelinedEnvPool.send_resets` comes back in ``reset_ids`` with
-    its new episode's first observation.
-    """
-
-    step_ids: np.ndarray  # (K,) copies whose step came back
-    obs: np.ndarray  # (K, D) their next observations (the true last one where done)
-    rewards: np.ndarray  # (K, I)
-    scalar_rewards: np.ndarray  # (K,)
-    terminated: np.ndarray  # (K,) bool
-    truncated: np.ndarray  # (K,) bool, by v2f's time limit
-    episodes: list[Episode]
-    reset_ids: np.ndarray  # (R,) copies whose reset came back
-    reset_obs: np.ndarray  # (R, D)
-
-
 class PipelinedEnvPool(EnvPoolVectorEnv):
-    """The envpool engine in EnvPool's async mode: Python chooses a batch of the
+    """The envpool engine in EnvPool's async mode, its own
+    :class:`~v2f_cli.envs.interface.StepPipeline`: Python chooses a batch of the
     copies' actions while the C++ threads step the others.
 
     Each ``receive`` returns the first ``batch`` (:func:`pipeline_batch`: N minus one
@@ -358,6 +341,9 @@ class PipelinedEnvPool(EnvPoolVectorEnv):
         return self.num_envs + len(self.spares), self.batch
 
     # --- the pipeline --------------------------------------------------------------
+
+    def pipeline(self) -> StepPipeline | None:
+        return self
 
     def send_steps(self, ids: np.ndarray, actions: np.ndarray) -> None:
         if self._op[ids].any():

@@ -21,46 +21,11 @@ from typing import Any, cast
 import gymnasium as gym
 import numpy as np
 
-from v2f_cli.envs.interface import EpisodeTracker, StepResult
+from v2f_cli.envs.interface import EpisodeTracker, StepPipeline, StepResult
+from v2f_cli.envs.pixels import CHANNELS, FRAME_SIZE, first_stack, next_stack, render_frame
 from v2f_cli.envs.presets import EnvPreset
+from v2f_cli.envs.single import make_single_env, reward_vector
 from v2f_cli.envs.toy import ToyTradeoffEnv
-
-
-def make_single_env(preset: EnvPreset, pixels: bool = False) -> gym.Env:
-    """One copy of ``preset``; ``pixels``: a MuJoCo env that renders 84x84 frames from
-    its tracking camera (see :mod:`v2f_cli.envs.pixels`)."""
-    if preset.source == "toy":
-        return ToyTradeoffEnv(**preset.kwargs)
-    if preset.source == "mo-gymnasium":
-        import mo_gymnasium  # noqa: F401  (registers the MO ids)
-    kwargs = dict(preset.kwargs)
-    if pixels:
-        from v2f_cli.envs.pixels import configure_rendering, render_kwargs
-
-        configure_rendering()
-        kwargs |= render_kwargs()
-    return gym.make(preset.gym_id, **kwargs)
-
-
-def time_limit(preset: EnvPreset) -> int | None:
-    """Steps after which the env truncates an episode; None: it has no time limit (the
-    toy task ends by termination at its horizon, which is its natural end)."""
-    if preset.source == "toy":
-        return None
-    if preset.source == "mo-gymnasium":
-        import mo_gymnasium  # noqa: F401  (registers the MO ids)
-    if "max_episode_steps" in preset.kwargs:
-        return int(preset.kwargs["max_episode_steps"])
-    return gym.spec(preset.gym_id).max_episode_steps
-
-
-def reward_vector(preset: EnvPreset, reward, info: dict) -> np.ndarray:
-    """The per-objective reward of one step, in the preset's objective order."""
-    if preset.source == "toy":
-        return np.asarray(info["reward_vector"], dtype=np.float64)
-    if preset.source == "mo-gymnasium":
-        return np.asarray(reward, dtype=np.float64)
-    return np.array([float(info[k]) for k in preset.info_keys], dtype=np.float64)
 
 
 class VectorRewardEnv:
@@ -122,6 +87,9 @@ class VectorRewardEnv:
         return StepResult(
             self._obs.copy(), rewards, scalar, terminated, truncated, final_obs, episodes
         )
+
+    def pipeline(self) -> StepPipeline | None:
+        return None  # every copy steps in this process's loop: nothing to overlap
 
     # --- state for exact resume -------------------------------------------------
 
@@ -187,20 +155,15 @@ class PixelVectorEnv(VectorRewardEnv):
     ``observations`` are the frame stacks' state, so a checkpoint restores them."""
 
     def __init__(self, preset: EnvPreset, num_envs: int, frame_stack: int):
-        from v2f_cli.envs import pixels
-
         self.frame_stack = frame_stack
         super().__init__(preset, num_envs, pixels=True)
-        size = pixels.FRAME_SIZE
         self.single_observation_space = gym.spaces.Box(
-            0, 255, (frame_stack * pixels.CHANNELS, size, size), np.uint8
+            0, 255, (frame_stack * CHANNELS, FRAME_SIZE, FRAME_SIZE), np.uint8
         )
         self._obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
 
     def observe(self, i: int, obs: np.ndarray, new_episode: bool) -> np.ndarray:
-        from v2f_cli.envs import pixels
-
-        frame = pixels.render_frame(self._envs[i])
+        frame = render_frame(self._envs[i])
         if new_episode:
-            return pixels.first_stack(frame, self.frame_stack)
-        return pixels.next_stack(self._obs[i], frame, self.frame_stack)
+            return first_stack(frame, self.frame_stack)
+        return next_stack(self._obs[i], frame, self.frame_stack)

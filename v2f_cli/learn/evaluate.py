@@ -1,10 +1,9 @@
-"""Replay a stored policy: deterministic episodes with undiscounted returns per objective.
+"""The evaluation service: a run's policies evaluated once per (policy, episodes, seed).
 
-The policy acts on raw observations through the normalisation statistics saved
-with it (:class:`~v2f_cli.learn.snapshots.Policy`), takes the mean action (no
-sampling) clipped to the action space, and plays one copy of the run's
-environment. Episode ``k`` starts from ``env.reset(seed=seed + k)``, so the same
-(policy, episodes, seed) always replays the same episodes.
+The top of three layers: :mod:`v2f_cli.learn.episodes` plays one policy's
+episodes, :mod:`v2f_cli.learn.replays` plays several policies (in worker
+processes where that pays), and this module adds the run's eval cache, registry
+and log. Neither layer below imports one above it.
 
 :func:`evaluate_policies` is what the commands call: each (policy, episodes,
 seed) comes from the run's eval cache (:mod:`v2f_cli.registry.eval_cache`)
@@ -15,18 +14,15 @@ run's ``/eval`` topic as an :class:`~v2f_cli.learn.records.EvalRecord`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
-import torch
 
-from v2f_cli.envs.behaviour import BehaviourMeter, EpisodeMotion
 from v2f_cli.envs.presets import EnvPreset, get_preset
-from v2f_cli.envs.vector import make_single_env, reward_vector, time_limit
+from v2f_cli.envs.single import time_limit
 from v2f_cli.errors import UserError
+from v2f_cli.learn.episodes import EpisodeResult
 from v2f_cli.learn.records import TOPIC_EVAL, EvalRecord
-from v2f_cli.learn.snapshots import Policy
+from v2f_cli.learn.replays import play_policies
 from v2f_cli.registry import eval_cache
 from v2f_cli.registry.eval_cache import EvalResult, Evaluated
 from v2f_cli.registry.mcap_log import append_to_log
@@ -35,90 +31,6 @@ from v2f_cli.registry.runs import RunFolder
 
 #: Called after every episode played: (policy name, episodes played, episodes to play).
 OnEpisode = Callable[[str, int, int], None]
-
-
-@dataclass(frozen=True)
-class EpisodeResult:
-    returns: list[float]  # undiscounted per-objective return, raw units
-    scalar_return: float  # the env's own scalar reward, summed
-    length: int
-    terminated: bool  # ended before the time limit (the legged robots: fell)
-    motion: EpisodeMotion | None  # None: the preset measures no forward motion
-
-
-def run_episodes(
-    preset: EnvPreset,
-    policy: Policy,
-    episodes: int,
-    seed: int,
-    on_episode: Callable[[EpisodeResult], None] | None = None,
-) -> list[EpisodeResult]:
-    """Play ``episodes`` deterministic episodes; episode k is seeded with ``seed + k``.
-    A pixel policy sees the rendered frames it was trained on."""
-    if policy.pixels:
-        from v2f_cli.envs.pixels import require_rendering
-
-        require_rendering(preset)
-    env = make_single_env(preset, pixels=policy.pixels)
-    see = _frames(env, policy.frame_stack) if policy.pixels else _state
-    space = env.action_space
-    if not isinstance(space, gym.spaces.Box):
-        raise ValueError(f"{preset.name}: the actor needs a Box action space")
-    low, high = space.low, space.high
-    meter = BehaviourMeter(preset.behaviour, preset.name) if preset.behaviour else None
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # one small MLP per step: threads only add overhead
-    results: list[EpisodeResult] = []
-    try:
-        for k in range(episodes):
-            obs, reset_info = env.reset(seed=seed + k)
-            seen = see(obs, None)
-            env.action_space.seed(seed + k)
-            if meter is not None:
-                meter.reset(reset_info)
-            returns = np.zeros(preset.n_objectives)
-            scalar, length = 0.0, 0
-            while True:
-                action = policy.act(seen[None, :])[0]
-                action = np.clip(action, low, high).reshape(space.shape)
-                obs, reward, terminated, truncated, info = env.step(action)
-                seen = see(obs, seen)
-                returns += reward_vector(preset, reward, info)
-                if meter is not None:
-                    meter.step(info)
-                scalar += float(np.sum(np.asarray(reward)))
-                length += 1
-                if terminated or truncated:
-                    break
-            motion = meter.result() if meter is not None else None
-            result = EpisodeResult(returns.tolist(), scalar, length, bool(terminated), motion)
-            results.append(result)
-            if on_episode is not None:
-                on_episode(result)
-    finally:
-        torch.set_num_threads(threads)
-        env.close()
-    return results
-
-
-See = Callable[[np.ndarray, np.ndarray | None], np.ndarray]
-
-
-def _state(obs: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
-    return np.ravel(obs)
-
-
-def _frames(env: gym.Env, frame_stack: int) -> See:
-    """What a pixel policy sees after each reset (``previous`` None) and step."""
-    from v2f_cli.envs.pixels import first_stack, next_stack, render_frame
-
-    def see(obs: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
-        frame = render_frame(env)
-        if previous is None:
-            return first_stack(frame, frame_stack)
-        return next_stack(previous, frame, frame_stack)
-
-    return see
 
 
 def summarize(
@@ -205,8 +117,6 @@ def evaluate_policies(
         played_so_far += 1
         if on_episode is not None:
             on_episode(missing[i], played_so_far, total)
-
-    from v2f_cli.learn.replays import play_policies
 
     def store(i: int, results: list[EpisodeResult]) -> None:
         # Each policy's evaluation is cached as soon as it is played: an interrupt

@@ -1,5 +1,5 @@
 """Replay several stored policies at once: one worker process per core, each playing
-whole policies with :func:`~v2f_cli.learn.evaluate.run_episodes`.
+whole policies with :func:`~v2f_cli.learn.episodes.run_episodes`.
 
 PPO_CCS ends by replaying every CCS member (``select_episodes``, 10 held-out episodes
 each), and ``v2f eval --all`` replays every policy of a run; on Ant that is up to
@@ -27,9 +27,8 @@ from pathlib import Path
 import torch
 
 from v2f_cli.envs.presets import EnvPreset
-from v2f_cli.envs.vector import time_limit
-from v2f_cli.learn import evaluate
-from v2f_cli.learn.evaluate import EpisodeResult
+from v2f_cli.envs.single import time_limit
+from v2f_cli.learn.episodes import EpisodeResult, run_episodes
 from v2f_cli.learn.snapshots import load_snapshot
 
 #: Below this many env steps (at the time limit) the replays stay in this process:
@@ -68,7 +67,7 @@ def _play(
     # must leave it as a worker's does, or the replay count would change the training
     # that follows (the refinement starts after the members' replays).
     with torch.random.fork_rng(devices=[]):
-        return evaluate.run_episodes(preset, load_snapshot(snapshot), episodes, seed, each)
+        return run_episodes(preset, load_snapshot(snapshot), episodes, seed, each)
 
 
 def play_policies(

@@ -15,8 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from v2f_cli.envs.interface import Episode, VectorEnv
-from v2f_cli.envs.pooled import PipelinedEnvPool
+from v2f_cli.envs.interface import Episode, StepPipeline, VectorEnv
 from v2f_cli.learn.model_spec import Network
 from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling
 
@@ -92,9 +91,11 @@ class RolloutCollector:
 
     @torch.no_grad()
     def collect(self, model: Network, scales: np.ndarray | None) -> Rollout:
-        """Run the current policy for T steps. ``scales=None`` stores raw rewards."""
-        if isinstance(self.env, PipelinedEnvPool):
-            return self._collect_pipelined(model, scales)
+        """Run the current policy for T steps. ``scales=None`` stores raw rewards.
+        An engine with a pipeline steps each copy as soon as its last step is back."""
+        pipe = self.env.pipeline()
+        if pipe is not None:
+            return self._collect_pipelined(pipe, model, scales)
         return self._collect_lockstep(model, scales)
 
     def _collect_lockstep(self, model: Network, scales: np.ndarray | None) -> Rollout:
@@ -172,7 +173,9 @@ class RolloutCollector:
             for row, (step, copy) in enumerate(cut_at):
                 b.next_values[step, copy] = final_values[row]
 
-    def _collect_pipelined(self, model: Network, scales: np.ndarray | None) -> Rollout:
+    def _collect_pipelined(
+        self, pipe: StepPipeline, model: Network, scales: np.ndarray | None
+    ) -> Rollout:
         """T steps of every copy, each copy stepping as soon as its last step is back.
 
         The copies drift apart in time, so what a step sees must not depend on the
@@ -184,8 +187,6 @@ class RolloutCollector:
         Seeded runs stay reproducible, and with frozen statistics both paths give
         the same trajectories (tests/test_envs_pipelined.py).
         """
-        env = self.env
-        assert isinstance(env, PipelinedEnvPool)
         b = self.buf
         t_steps, n = b.logprobs.shape
         if self.obs is None:
@@ -202,7 +203,8 @@ class RolloutCollector:
         normalize = self._frozen_normalize()
         low, high = self.low, self.high
         on_cpu = on.type == "cpu"
-        raw = np.zeros((t_steps, n, env.obs_dim))  # what the statistics take in at the end
+        obs_dim = self.env.obs_dim
+        raw = np.zeros((t_steps, n, obs_dim))  # what the statistics take in at the end
         latest = self.obs.copy()  # each copy's current observation
         rows = np.zeros(obs_buf.shape[1:], np.float32)
         rows_t = torch.from_numpy(rows)
@@ -228,11 +230,11 @@ class RolloutCollector:
             act_buf[t, ids] = action
             raw[t, ids] = seen
             # np.clip's result, without its Python wrapper
-            env.send_steps(ids, np.minimum(np.maximum(action, low), high))
+            pipe.send_steps(ids, np.minimum(np.maximum(action, low), high))
 
         act(np.arange(n))
-        while env.busy():
-            got = env.receive()
+        while pipe.busy():
+            got = pipe.receive()
             ids, t = got.step_ids, t_of[got.step_ids]
             if len(ids):
                 rew_buf[t, ids] = got.rewards if inv_scale is None else got.rewards * inv_scale
@@ -249,17 +251,17 @@ class RolloutCollector:
                 t_of[ids] += 1
                 latest[ids] = got.obs
                 if got.episodes:
-                    env.send_resets(ids[ended])
+                    pipe.send_resets(ids[ended])
                     act(ids[~ended])
                 else:
                     act(ids)
             if len(got.reset_ids):
                 latest[got.reset_ids] = got.reset_obs
                 act(got.reset_ids)
-        env.finish_rollout(t_steps)
+        pipe.finish_rollout(t_steps)
         if isinstance(self.obs_norm, ObsNormalizer):
             first = 1 if self.obs_counted else 0  # the start's observation was counted
-            self.obs_norm.observe(raw[first:].reshape(-1, env.obs_dim))
+            self.obs_norm.observe(raw[first:].reshape(-1, obs_dim))
         self.obs_counted = False
         self.obs = latest
         # In (t, copy) order, not arrival order: a row's rounding in a matrix product

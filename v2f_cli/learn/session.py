@@ -78,7 +78,7 @@ def validate_for_preset(cfg: TrainConfig) -> EnvPreset:
     resolve_engine(cfg.engine, preset, cfg.obs, cfg.num_envs)
     resolve_device(cfg.device)
     if cfg.obs == "pixels":
-        from v2f_cli.envs.pixels import require_rendering
+        from v2f_cli.envs.render_probe import require_rendering
 
         require_rendering(preset)
     return preset
@@ -88,7 +88,7 @@ def _check_action_space(preset) -> None:
     """The actor is a diagonal Gaussian: continuous (Box) actions only."""
     import gymnasium as gym
 
-    from v2f_cli.envs.vector import make_single_env
+    from v2f_cli.envs.single import make_single_env
 
     with warnings.catch_warnings():  # construction warnings are not the user's concern here
         warnings.simplefilter("ignore")

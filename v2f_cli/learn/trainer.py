@@ -29,7 +29,7 @@ from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.device import resolve_device
-from v2f_cli.learn.evaluate import run_episodes
+from v2f_cli.learn.episodes import run_episodes
 from v2f_cli.learn.gae import per_objective_gae
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.model_spec import build_network, network_spec
