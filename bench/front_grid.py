@@ -7,10 +7,9 @@ evaluated every run (it fills each run's eval cache). For every run it reads, fr
 the run folder only: the selected policy's env return (10 deterministic episodes from
 seed 0), the hypervolume and expected utility of its evaluated policies (as
 `v2f compare` computes them), the best Rfor among evaluated policies that survive
-(mean episode length >= 800), final Delta_r (as recorded, and over the whole simplex:
-see ``simplex_delta``), on Ant the walker of S (Rfor >= 1000)
-that costs least control, and the wall time that the sweep record
-(``runs/<dir>/sweeps/<id>.json``, or an older ``bench.reproduce`` results file) holds,
+(mean episode length >= 800), final Delta_r (over the whole simplex), on Ant the
+walker of S (Rfor >= 1000) that costs least control, and the wall time that the
+sweep record (``runs/<dir>/sweeps/<id>.json``) holds,
 else run.json's created-to-updated time; a sweep record's label names the cell (runs
 of several settings share one method label). Writes ``--out`` (JSON) and prints
 a Markdown table.
@@ -53,30 +52,13 @@ def cheapest_walker(preset, members: list[EvalResult]) -> dict | None:
     return {"rctrl": best.mean[ctrl], "rfor": best.mean[forward], "policy": best.policy}
 
 
-def simplex_delta(folder, record) -> dict | None:
-    """The final Delta_max and Delta_r over the whole simplex: the summary's where it
-    covers it (``final_bound``); for a run recorded before, AOLS's state in its last
-    checkpoint with the region lifted, which is its final state when a refinement
-    followed the phases (the waiting part-way policies joined before it). None for PPO,
-    or where neither holds."""
-    summary = record.summary
-    if not method_of(record.algo).has_ccs:
-        return None
-    if summary.final_bound is not None:
-        return {"delta_max": summary.delta_max, "delta_r": summary.delta_r}
-    if summary.refined is None or not folder.last_checkpoint.is_file():
-        return None
-    s = final_aols(folder).summary()
-    return {"delta_max": s.delta_max, "delta_r": s.delta_r}
-
-
 def final_aols(folder) -> AOLS:
     """AOLS as a run's last checkpoint holds it, with the region lifted: over the whole
     simplex (the run's final state when a refinement followed the phases)."""
-    from v2f_cli.registry.checkpoints import load_checkpoint
+    from v2f_cli.learn.trainer_state import load_trainer_checkpoint
 
-    _, meta = load_checkpoint(folder.last_checkpoint)
-    aols = AOLS.from_dict(meta["schedule"]["aols"])
+    _, state = load_trainer_checkpoint(folder.last_checkpoint)
+    aols = AOLS.from_dict(state.schedule["aols"])
     aols.set_region(None)
     return aols
 
@@ -192,9 +174,7 @@ def main(argv: list[str] | None = None) -> None:
         help="One or more runs dirs, pooled (one front scale for all their runs).",
     )
     p.add_argument("--env", help="Only runs of this env (a sweep may span several).")
-    p.add_argument(
-        "--results", type=Path, nargs="+", help="Sweep records (or reproduce results): wall times."
-    )
+    p.add_argument("--results", type=Path, nargs="+", help="Sweep records: wall times.")
     p.add_argument(
         "--only-listed",
         action="store_true",
@@ -207,8 +187,7 @@ def main(argv: list[str] | None = None) -> None:
     wall, labels = {}, {}
     for path in args.results or []:
         data = json.loads(path.read_text())
-        # a v2f sweep record (trials) or an older bench.reproduce results file (runs)
-        for r in data.get("trials", data.get("runs", [])):
+        for r in data["trials"]:  # a v2f sweep record
             if r.get("run"):
                 wall[r["run"]] = r["wall_seconds"]
                 if r.get("label"):  # a sweep's label tells its settings apart
@@ -223,30 +202,26 @@ def main(argv: list[str] | None = None) -> None:
     every = np.array([e.mean for _, results in evaluated for e in results.values()])
     scale = front_scale(get_preset(runs[0][1].env), every)
     cells = []
-    folders = {r.id: f for f, r in runs}
     for record, results in evaluated:
         seconds = wall.get(record.id, record_seconds(record))
         figures = run_figures(record, results, scale)
-        figures["simplex"] = simplex_delta(folders[record.id], record)
         figures["label"] = labels.get(record.id, figures["label"])
         cells.append(figures | {"wall_seconds": seconds})
     dominated_by_env_ppo(evaluated, cells)
     unions = single_objective_unions(evaluated, scale)
     args.out.write_text(json.dumps({"cells": cells, "unions": unions}, indent=2) + "\n")
     print(
-        "| label | seed | selected env return | HV | EU | best surviving Rfor | Delta_r "
-        "| Delta_r, whole simplex | wall s |"
+        "| label | seed | selected env return | HV | EU | best surviving Rfor "
+        "| Delta_r (whole simplex) | wall s |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for c in sorted(cells, key=lambda c: (c["label"], c["seed"])):
         rfor = "-" if c["best_surviving_rfor"] is None else f"{c['best_surviving_rfor']:.1f}"
         dr = "-" if not c["has_ccs"] else _delta(c["delta_r"])
-        simplex = c["simplex"]
-        whole = "-" if simplex is None else _delta(simplex["delta_r"])
         print(
             f"| {c['label']} | {c['seed']} | {c['selected_env_return']:.1f} | "
             f"{c['hypervolume']:.4f} | {c['expected_utility']:.4f} | {rfor} | {dr} | "
-            f"{whole} | {c['wall_seconds']} |"
+            f"{c['wall_seconds']} |"
         )
     if unions:
         print()

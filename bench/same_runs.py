@@ -19,6 +19,7 @@ import torch
 
 from bench.results_io import write_results
 from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.registry.schema import SNAPSHOT
 
 
 def _tensors(blob: object, prefix: str = "") -> dict[str, torch.Tensor]:
@@ -36,7 +37,7 @@ def _tensors(blob: object, prefix: str = "") -> dict[str, torch.Tensor]:
 
 
 def same_snapshot(a: Path, b: Path) -> bool:
-    (ta, ma), (tb, mb) = load_checkpoint(a), load_checkpoint(b)
+    (ta, ma), (tb, mb) = load_checkpoint(a, SNAPSHOT), load_checkpoint(b, SNAPSHOT)
     xa, xb = _tensors(ta), _tensors(tb)
     if not xa or xa.keys() != xb.keys() or ma != mb:
         return False

@@ -23,7 +23,7 @@ from v2f_cli.envs.toy import toy_optimal_action, toy_value_vector
 from v2f_cli.errors import UserError
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
-from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.learn.trainer_state import load_trainer_checkpoint
 from v2f_cli.registry.mcap_log import read_log
 from v2f_cli.report.ccs_report import ccs_run_data, corners_table, summary_lines
 
@@ -162,8 +162,8 @@ def test_the_final_bound_covers_the_whole_simplex():
 
 
 def aols_at_the_end(folder) -> AOLS:
-    _, meta = load_checkpoint(Path(folder.last_checkpoint))
-    return AOLS.from_dict(meta["schedule"]["aols"])
+    _, state = load_trainer_checkpoint(Path(folder.last_checkpoint))
+    return AOLS.from_dict(state.schedule["aols"])
 
 
 @pytest.mark.parametrize("settings", [TINY, CLOSE], ids=["phases", "closing"])
@@ -231,21 +231,6 @@ def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     assert result.exit_code == 2
     assert "close_segments is for --algo ppo-ccs" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
-
-
-def test_the_bench_recovers_the_whole_simplex_of_a_run_recorded_before(tmp_path):
-    """bench.front_grid's figure for runs without final_bound: the last checkpoint's AOLS
-    with the region lifted is the run's final state when a refinement followed."""
-    from bench.front_grid import simplex_delta
-
-    folder, _, _ = train(REFINED, tmp_path / "runs")
-    record = folder.load()
-    recorded = {"delta_max": record.summary.delta_max, "delta_r": record.summary.delta_r}
-    assert simplex_delta(folder, record) == recorded
-    record.summary.final_bound = None  # as a run recorded before it
-    assert simplex_delta(folder, record) == recorded
-    record.summary.refined = None  # without a refinement the checkpoint may be short
-    assert simplex_delta(folder, record) is None
 
 
 def test_the_bench_counts_the_explorations_a_bound_needs_with_a_confirming_solver(tmp_path):

@@ -200,24 +200,6 @@ def test_a_pooled_run_is_reproducible_and_resumes_to_the_end(tmp_path, engine, r
     assert steps == [d["step"] for topic, d in log_a if topic == "/train/update"]
 
 
-def test_a_record_without_an_engine_resumes_on_sync_not_auto(tmp_path):
-    """Runs recorded before the engine setting existed were stepped by sync."""
-    import json
-
-    from learner_helpers import train
-
-    from v2f_cli.learn.session import StopFlag, reopen_run, run_training
-
-    cut, _, result = train(ANT_TINY | {"engine": "sync"}, tmp_path, stop_after=2)
-    assert result.status == "interrupted"
-    record = json.loads(cut.record_path.read_text())
-    del record["config"]["engine"]
-    cut.record_path.write_text(json.dumps(record))
-    trainer = reopen_run(cut)
-    assert trainer.cfg.engine == "sync"
-    assert run_training(cut, trainer, None, StopFlag(), resumed=True).status == "finished"
-
-
 def test_the_raw_pool_returns_what_envpools_own_wrappers_return():
     """RawPool skips EnvPool's per-call Python; the arrays must be the same ones."""
     import envpool

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from v2f_cli.learn.records import TOPIC_CCS, TOPIC_EVAL, TOPIC_IORM
-from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.learn.trainer_state import load_trainer_checkpoint
 from v2f_cli.registry.mcap_log import read_log
 
 HERE = Path(__file__).parent
@@ -123,11 +123,11 @@ def test_a_full_disk_fails_the_run_in_one_line_and_resume_completes_it(
         assert "no checkpoint was written yet, so it starts over" in line
     else:
         assert "the last good checkpoint is kept" in line
-        _, meta = load_checkpoint(run / "checkpoints" / "last.pt")  # the last good one
+        _, state = load_trainer_checkpoint(run / "checkpoints" / "last.pt")  # the last good one
         # run.json holds the totals of the last checkpoint it could be written after
-        assert meta["iteration"] >= record["totals"]["iterations"] > 0
+        assert state.iteration >= record["totals"]["iterations"] > 0
         if pattern != "run.json":
-            assert meta["iteration"] == record["totals"]["iterations"]
+            assert state.iteration == record["totals"]["iterations"]
     resumed = v2f("train", "--resume", str(run))
     assert resumed.returncode == 0, resumed.stderr
     assert_complete(run)
@@ -305,7 +305,7 @@ def test_killed_just_after_a_checkpoint_the_resumed_log_misses_no_record(tmp_pat
     )
     assert killed.returncode == -signal.SIGKILL, killed.stderr
     cut = only_run(cut_runs)
-    assert load_checkpoint(cut / "checkpoints" / "last.pt")[1]["iteration"] == nth
+    assert load_trainer_checkpoint(cut / "checkpoints" / "last.pt")[1].iteration == nth
     finished = v2f("train", "--resume", str(cut))
     assert finished.returncode == 0, finished.stderr
     assert_same_training(cut, only_run(whole_runs))

@@ -114,13 +114,14 @@ def test_divergence_marks_the_run_failed_and_keeps_the_checkpoint(isolated_runs_
     with pytest.raises(TrainingFailed, match="policy_loss is not finite"):
         train(TINY, isolated_runs_dir)
     (folder_path,) = list(isolated_runs_dir.iterdir())
+    from v2f_cli.learn.trainer_state import load_trainer_checkpoint
     from v2f_cli.registry.runs import RunFolder
 
     folder = RunFolder(folder_path)
     record = folder.load()
     assert record.status == "failed" and "not finite" in record.error
-    tensors_meta = torch.load(folder.last_checkpoint, weights_only=True)
-    assert '"iteration": 3' in tensors_meta["meta"]
+    _, state = load_trainer_checkpoint(folder.last_checkpoint)
+    assert state.iteration == 3
 
 
 def test_truncated_steps_bootstrap_from_the_true_final_observation():

@@ -58,29 +58,6 @@ def test_json_is_the_log_and_the_record(runs):
     assert front["expected_utility"] == pytest.approx(expected_utility(z, eum_weights(2, 100, 0)))
 
 
-def test_a_run_recorded_before_the_final_bound_shows_its_last_record(runs, tmp_path):
-    """Runs from before final_bound kept the last phase's region's Delta in their summary;
-    the report shows the last record's corners and says which weights they cover."""
-    root, ccs, _ = runs
-    folder = RunFolder(root / ccs)
-    record = folder.load()
-    record.summary.final_bound = None
-    last = [m.data for m in read_log(folder.log_path, [TOPIC_CCS])][-1]
-    from v2f_cli.report.ccs_report import ccs_run_data, corners_table, summary_lines
-
-    data = ccs_run_data(folder, record)
-    for key in ("corner_weights", "improvements", "marginal_weight", "delta_max", "delta_r"):
-        assert data[key] == last[key]
-    assert data["bound_over"] == "region"
-    assert "inside its phase's region" in str(corners_table(data).title)
-    assert summary_lines(data)[0].startswith("at the last record, inside its phase's region")
-    from v2f_cli.report.ccs_report import history_table
-
-    assert "the last phase's after the phases" in str(history_table(data).caption)
-    new = ccs_run_data(folder, folder.load())  # as recorded: over the whole simplex
-    assert "over the whole simplex otherwise" in str(history_table(new).caption)
-
-
 def test_table_and_plot(runs, tmp_path):
     _, ccs, _ = runs
     png = tmp_path / "ccs.png"

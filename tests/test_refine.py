@@ -18,6 +18,7 @@ from v2f_cli.learn import records as rec
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import plan_segments, refine_weight
 from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.registry.schema import SNAPSHOT
 from v2f_cli.registry.mcap_log import read_log
 
 REFINE = TINY | {"refine_share": 0.25}  # 16 iterations: 12 for AOLS, 4 refining
@@ -94,8 +95,8 @@ def test_the_refinement_trains_the_selected_member_outside_the_ccs(tmp_path):
     iorm_steps = [m.step for m in read_log(folder.log_path, [rec.TOPIC_IORM])]
     assert max(iorm_steps) < first_refine
     # the final policy trained on from the member: it differs from it
-    start, _ = load_checkpoint(folder.policies / f"{best.snapshot}.pt")
-    final, _ = load_checkpoint(folder.policies / "final.pt")
+    start, _ = load_checkpoint(folder.policies / f"{best.snapshot}.pt", SNAPSHOT)
+    final, _ = load_checkpoint(folder.policies / "final.pt", SNAPSHOT)
     assert start["model"].keys() == final["model"].keys()
     assert not all(torch.equal(start["model"][k], final["model"][k]) for k in start["model"])
     without, _, _ = train(TINY | {"steps": 12 * 128}, tmp_path / "without")

@@ -14,6 +14,7 @@ from typer.testing import CliRunner
 from v2f_cli.cli import app
 from v2f_cli.errors import UserError
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
+from v2f_cli.registry.schema import CHECKPOINT
 from v2f_cli.registry.runs import (
     create_run,
     list_runs,
@@ -94,14 +95,14 @@ def test_checkpoint_round_trip_and_damage(tmp_path):
     import torch
 
     path = tmp_path / "c" / "last.pt"
-    save_checkpoint(path, {"w": torch.arange(3.0)}, {"rng": [2**100, 0.1], "name": "x"})
-    tensors, meta = load_checkpoint(path)
+    save_checkpoint(path, {"w": torch.arange(3.0)}, {"rng": [2**100, 0.1], "name": "x"}, CHECKPOINT)
+    tensors, meta = load_checkpoint(path, CHECKPOINT)
     assert torch.equal(tensors["w"], torch.arange(3.0))
     assert meta == {"rng": [2**100, 0.1], "name": "x"}
     assert not (tmp_path / "c" / "last.pt.tmp").exists()
     path.write_bytes(b"garbage")
     with pytest.raises(UserError, match="cannot be read"):
-        load_checkpoint(path)
+        load_checkpoint(path, CHECKPOINT)
 
 
 def test_runs_list_empty_and_populated(isolated_runs_dir):
@@ -130,16 +131,3 @@ def test_runs_show_bad_ref_is_one_line_exit_2(tmp_path):
     result = runner.invoke(app, ["runs", "show", str(tmp_path)])
     assert result.exit_code == 2
     assert result.stderr.strip().count("\n") == 0 and "not a run folder" in result.stderr
-
-
-def test_a_record_without_a_newer_setting_reads_as_it_was_trained():
-    from v2f_cli.config import TrainConfig
-    from v2f_cli.registry.run_record import SETTINGS_BEFORE_RECORDED, RunRecord
-
-    old = RunRecord(id="r", env="toy", algo="ppo-ccs", label="PPO_CCS", config={"seed": 3})
-    assert old.settings["select_episodes"] == 5 and old.settings["value_by"] == "training"
-    assert old.settings["warm_share"] == 0.0 and old.settings["seed"] == 3
-    recorded = old.model_copy(update={"config": {"select_episodes": 10, "warm_share": 0.6}})
-    assert recorded.settings["select_episodes"] == 10 and recorded.settings["warm_share"] == 0.6
-    # every such setting is one TrainConfig still has (a rename would resume wrongly)
-    assert set(SETTINGS_BEFORE_RECORDED) <= set(TrainConfig.model_fields)

@@ -12,6 +12,7 @@ from v2f_cli.learn import records as rec
 from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
 from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 from v2f_cli.registry.checkpoints import load_checkpoint
+from v2f_cli.registry.schema import SNAPSHOT
 from v2f_cli.registry.mcap_log import read_log
 
 REUSE = TINY | {"reuse": "best"}  # the default, stated: these tests are about it
@@ -45,7 +46,7 @@ def test_reuse_restores_the_members_networks_and_statistics_exactly(tmp_path):
     folder, trainer, result = train(REUSE, tmp_path)
     assert result.status == "finished"
     member = trainer.schedule.front().members[0].snapshot
-    tensors, meta = load_checkpoint(folder.policies / f"{member}.pt")
+    tensors, meta = load_checkpoint(folder.policies / f"{member}.pt", SNAPSHOT)
     assert trainer.policy_source != member  # it has trained since: a real switch
     trainer.continue_from(member)
     state = trainer.model.state_dict()
@@ -97,7 +98,7 @@ MEMBER_ADAM = REUSE | {"reuse_optimizer": "member"}
 def test_member_adam_restores_the_optimiser_state_the_member_was_saved_with(tmp_path):
     folder, trainer, _ = train(MEMBER_ADAM, tmp_path)
     member = trainer.schedule.front().members[0].snapshot
-    tensors, _ = load_checkpoint(folder.policies / f"{member}.pt")
+    tensors, _ = load_checkpoint(folder.policies / f"{member}.pt", SNAPSHOT)
     saved = tensors["optimizer"]
     assert saved["state"], "the member was saved after updates: its moments are there"
     assert trainer.policy_source != member
@@ -109,7 +110,7 @@ def test_member_adam_restores_the_optimiser_state_the_member_was_saved_with(tmp_
             assert torch.equal(now["state"][key][name], tensor), (key, name)
     # the default keeps snapshots as they were: no optimiser in them, a fresh one on a switch
     plain, _, _ = train(REUSE, tmp_path / "fresh")
-    assert all("optimizer" not in load_checkpoint(p)[0] for p in plain.policies.glob("*.pt"))
+    assert all("optimizer" not in load_checkpoint(p, SNAPSHOT)[0] for p in plain.policies.glob("*.pt"))
 
 
 def test_member_adam_runs_are_seeded_resume_exactly_and_train_differently(tmp_path):

@@ -10,6 +10,7 @@ from learner_helpers import TINY, train
 
 from bench.same_runs import compare_runs
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
+from v2f_cli.registry.schema import SNAPSHOT
 
 
 def test_a_seed_repeats_and_a_moved_snapshot_is_named(tmp_path):
@@ -23,10 +24,10 @@ def test_a_seed_repeats_and_a_moved_snapshot_is_named(tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(again.path, copy)
     path = copy / "policies" / "final.pt"
-    tensors, meta = load_checkpoint(path)
+    tensors, meta = load_checkpoint(path, SNAPSHOT)
     name = next(iter(tensors["model"]))
     tensors["model"][name] = torch.nextafter(tensors["model"][name], torch.tensor(1e9))
-    save_checkpoint(path, tensors, meta)
+    save_checkpoint(path, tensors, meta, SNAPSHOT)
     moved = compare_runs(first.path, copy)
     assert not moved["same_snapshots"] and moved["different"] == ["final.pt"]
     assert moved["same_summary"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import typer
@@ -11,7 +12,7 @@ from v2f_cli.commands.console import print_json, stdout_console
 from v2f_cli.commands.errors import user_errors
 from v2f_cli.commands.options import RunArg, RunsDir, TableOrJson, TableOrJsonFormat
 from v2f_cli.registry.run_record import RunRecord
-from v2f_cli.registry.runs import list_runs, open_run, resolve_runs_dir, shown_status
+from v2f_cli.registry.runs import open_run, resolve_runs_dir, scan_runs, shown_status
 
 app = typer.Typer(help="List and inspect runs in the registry.", no_args_is_help=True)
 
@@ -28,7 +29,7 @@ def steps_done(record: RunRecord) -> str:
     return f"{done} / {total:,}"
 
 
-def runs_table(records: list[RunRecord], runs_dir: Path) -> Table:
+def runs_table(records: list[RunRecord], runs_dir: Path, unreadable: int = 0) -> Table:
     table = Table(title=f"Runs in {runs_dir}")
     for col in ("id", "env", "algorithm", "status", "steps", "created"):
         table.add_column(col, justify="right" if col == "steps" else "left")
@@ -37,7 +38,11 @@ def runs_table(records: list[RunRecord], runs_dir: Path) -> Table:
         style = STATUS_STYLE.get(status, "cyan")
         table.add_row(r.id, r.env, r.label, f"[{style}]{status}[/]", steps_done(r), r.created)
     if not records:
-        table.caption = "No runs yet: start one with 'v2f train ant'."
+        table.caption = (
+            "No runs this v2f can read (see the warnings)."
+            if unreadable
+            else "No runs yet: start one with 'v2f train ant'."
+        )
     return table
 
 
@@ -46,13 +51,18 @@ def runs_table(records: list[RunRecord], runs_dir: Path) -> Table:
 def list_command(
     runs_dir: RunsDir = None, output_format: TableOrJsonFormat = TableOrJson.table
 ) -> None:
-    """A table of every run: id, env, algorithm, status, steps, created."""
+    """A table of every run: id, env, algorithm, status, steps, created. A run folder
+    this v2f cannot read (damaged, or of another schema version) is one warning line on
+    stderr."""
     root = resolve_runs_dir(runs_dir)
-    records = [record for _, record in list_runs(root)]
+    listing = scan_runs(root)
+    for why in listing.unreadable:
+        print(f"warning: {why}", file=sys.stderr)
+    records = [record for _, record in listing.runs]
     if output_format is TableOrJson.json:
         print_json([r.model_dump(mode="json") | {"shown_status": shown_status(r)} for r in records])
         return
-    stdout_console().print(runs_table(records, root))
+    stdout_console().print(runs_table(records, root, len(listing.unreadable)))
 
 
 @app.command("show")

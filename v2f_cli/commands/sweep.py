@@ -110,7 +110,9 @@ def sweep(
     root = resolve_runs_dir(runs_dir)
     out = stdout_console()
     if target == "list":
-        records = list_sweeps(root)
+        records, unreadable = list_sweeps(root)
+        for why in unreadable:
+            print(f"warning: {why}", file=sys.stderr)
         if output_format is TableOrJson.json:
             print_json([r.model_dump(mode="json") for r in records])
             return

@@ -166,8 +166,7 @@ def _single_env_state(base: Any) -> dict:
 
 
 def _set_single_env_state(base: Any, state: dict) -> None:
-    # The time limit's count is the tracker's episode length (restored with it);
-    # checkpoints from before kept an "elapsed" entry here, which equals it.
+    # The time limit's count is the tracker's episode length (restored with it).
     base.np_random.bit_generator.state = state["rng"]
     if "toy" in state:
         base.set_state(state["toy"])

@@ -217,7 +217,7 @@ def evaluate_policies(
         fresh.append(result)
 
     snapshots = [folder.policies / f"{name}.pt" for name in missing]
-    pixels = record.config.get("obs") == "pixels"
+    pixels = record.config["obs"] == "pixels"
     try:
         play_policies(preset, snapshots, episodes, seed, step, store, pixels=pixels)
     finally:

@@ -2,8 +2,7 @@
 
 Two kinds: ``mlp`` (:class:`~v2f_cli.learn.networks.ActorCritic`, state vectors)
 and ``cnn`` (:class:`~v2f_cli.learn.cnn.PixelActorCritic`, the paper's Table II
-on rendered frames). Snapshots from before the pixel network have no ``kind``
-and are MLPs.
+on rendered frames).
 """
 
 from __future__ import annotations
@@ -48,14 +47,14 @@ def network_spec(cfg: TrainConfig, obs_dim: int, act_dim: int, n_objectives: int
 def build_network(spec: dict[str, Any], log_std_init: float = 0.0) -> Network:
     """A freshly initialised network of ``spec``, its actor's log std at ``log_std_init``
     (a snapshot's weights, log std included, are loaded afterwards)."""
-    if spec.get("kind", "mlp") == "cnn":
+    if spec["kind"] == "cnn":
         return PixelActorCritic(
             spec["in_channels"],
             spec["size"],
             spec["act_dim"],
             spec["n_objectives"],
             spec["hidden"],
-            spec.get("activation", "relu"),
+            spec["activation"],
             log_std_init=log_std_init,
         )
     return ActorCritic(

@@ -138,12 +138,8 @@ def reopen_run(folder: RunFolder) -> Trainer:
     restart = not folder.last_checkpoint.is_file()
     for leftover in folder.path.rglob(".*.tmp"):  # a killed writer's half file
         remove_quietly(leftover)
-    # The subproc engine (removed) was bit-identical to sync and read its checkpoints.
-    config = record.settings
-    if config["engine"] == "subproc":
-        config["engine"] = "sync"
     try:
-        cfg = TrainConfig.model_validate(config)
+        cfg = TrainConfig.model_validate(record.config)
     except Exception as err:
         raise UserError(f"run {record.id} has a config this v2f cannot read: {err}") from None
     trainer = Trainer(cfg, get_preset(cfg.env), folder)
@@ -153,6 +149,9 @@ def reopen_run(folder: RunFolder) -> Trainer:
         return trainer
     try:
         trainer.restore()
+    except UserError:
+        trainer.close()
+        raise
     except ValueError as err:
         trainer.close()
         raise UserError(f"run {record.id} cannot be resumed from its checkpoint: {err}") from None

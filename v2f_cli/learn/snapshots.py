@@ -18,6 +18,7 @@ from v2f_cli.errors import UserError
 from v2f_cli.learn.model_spec import Network, build_network
 from v2f_cli.learn.normalize import ObsNormalizer, PixelScaling, normalizer_from_state
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
+from v2f_cli.registry.schema import SNAPSHOT
 
 Normalizer = ObsNormalizer | PixelScaling
 
@@ -33,7 +34,7 @@ class Policy:
     @property
     def pixels(self) -> bool:
         """It acts on rendered frames (``--obs pixels``), not on the state vector."""
-        return self.meta["network"].get("obs") == "pixels"
+        return self.meta["network"]["obs"] == "pixels"
 
     @property
     def frame_stack(self) -> int:
@@ -64,7 +65,7 @@ def save_snapshot(
     tensors: dict = {"model": cpu_state(model)}
     if optimizer is not None:
         tensors["optimizer"] = optimizer
-    save_checkpoint(path, tensors, full)
+    save_checkpoint(path, tensors, full, SNAPSHOT)
 
 
 def cpu_state(model: Network) -> dict:
@@ -73,7 +74,7 @@ def cpu_state(model: Network) -> dict:
 
 
 def load_snapshot(path: Path) -> Policy:
-    tensors, meta = load_checkpoint(path)
+    tensors, meta = load_checkpoint(path, SNAPSHOT)
     net = meta["network"]
     model = build_network(net)
     try:
@@ -82,7 +83,7 @@ def load_snapshot(path: Path) -> Policy:
         raise UserError(f"snapshot {path} does not match its network: {err}") from None
     model.eval()
     obs_norm = None
-    if meta.get("obs_norm") is not None:
+    if meta["obs_norm"] is not None:
         obs_norm = normalizer_from_state(meta["obs_norm"], net["obs_dim"])
         obs_norm.freeze()
     return Policy(model, obs_norm, meta)

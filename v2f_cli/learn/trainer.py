@@ -8,8 +8,9 @@ schedule receives the measured value vector. The method is the schedule
 (:mod:`v2f_cli.learn.schedule`): single-objective PPO is one segment under one
 fixed weight.
 
-Everything the loop needs to continue exactly is in :meth:`Trainer.save_checkpoint`,
-so a resumed seeded run continues as the uninterrupted one would have.
+Everything the loop needs to continue exactly is in :meth:`Trainer.save_checkpoint`
+(the tensors and one :class:`~v2f_cli.learn.trainer_state.TrainerState`), so a
+resumed seeded run continues as the uninterrupted one would have.
 """
 
 from __future__ import annotations
@@ -44,7 +45,13 @@ from v2f_cli.learn.schedule import (
 )
 from v2f_cli.learn.selection import VALUE_SEED, best_member, rank_members
 from v2f_cli.learn.snapshots import Normalizer, Policy, cpu_state, save_snapshot
-from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
+from v2f_cli.learn.trainer_state import (
+    TrainerState,
+    WaitingPolicy,
+    load_trainer_checkpoint,
+    save_trainer_checkpoint,
+)
+from v2f_cli.registry.checkpoints import load_checkpoint
 from v2f_cli.registry.mcap_log import RunLogWriter
 from v2f_cli.registry.run_record import (
     CcsMember,
@@ -56,6 +63,7 @@ from v2f_cli.registry.run_record import (
     now_iso,
 )
 from v2f_cli.registry.runs import RunFolder
+from v2f_cli.registry.schema import SNAPSHOT
 
 #: Scales below this share of the largest one are raised to it (an objective that
 #: never moved in the first rollout would otherwise divide by zero).
@@ -139,7 +147,7 @@ class Trainer:
         self.refined_from: str | None = None
         # warm_members joining after the phases: the part-way policies measured (and
         # saved) as the warm start went on, offered to S once the phases have ended.
-        self.waiting: list[dict] = []
+        self.waiting: list[WaitingPolicy] = []
 
     # ---- Algorithm 3 ----------------------------------------------------------------
 
@@ -216,7 +224,7 @@ class Trainer:
         ``reuse_optimizer = member``, from the state the member was saved with."""
         if snapshot is None or snapshot == self.policy_source:
             return  # nothing to switch to, or the model is that member already
-        tensors, meta = load_checkpoint(self.folder.policies / f"{snapshot}.pt")
+        tensors, meta = load_checkpoint(self.folder.policies / f"{snapshot}.pt", SNAPSHOT)
         self.model.load_state_dict(tensors["model"])  # onto the model's device
         if self.obs_norm is not None:
             self.obs_norm.load_state_dict(meta["obs_norm"])
@@ -386,7 +394,7 @@ class Trainer:
             return
         raw, value = self.measure_policy()
         self.save_policy(name, raw, value, "eval")
-        self.waiting.append({"name": name, "raw": raw.tolist(), "weight": self.weight.tolist()})
+        self.waiting.append(WaitingPolicy(name=name, raw=raw.tolist(), weight=self.weight.tolist()))
 
     def end_phases(self, log: RunLogWriter) -> None:
         """The phases have ended: AOLS's bound covers the whole simplex from now on (S is
@@ -401,7 +409,7 @@ class Trainer:
         did not enter goes."""
         warm = self.segments[0]
         for policy in self.waiting:
-            name, raw, weight = policy["name"], np.asarray(policy["raw"]), policy["weight"]
+            name, raw, weight = policy.name, np.asarray(policy.raw), policy.weight
             value = raw / self.fixed_scales
             result = self.schedule.add_member(name, raw, value, np.asarray(weight))
             if result is None:
@@ -580,27 +588,30 @@ class Trainer:
             "torch_rng": torch.get_rng_state(),
             "minibatch_rng": self.gen.get_state(),
         }
-        meta = {
-            "iteration": self.iteration,
-            "segment_index": self.segment_index,
-            "segment_iteration": self.segment_iteration,
-            "step": self.step,
-            "episodes": self.episodes,
-            "weight": self.weight.tolist(),
-            "scales": None if self.scales is None else self.scales.tolist(),
-            "obs_norm": None if self.obs_norm is None else self.obs_norm.state_dict(),
-            "env": self.env.get_state(),
-            "schedule": self.schedule.state_dict(),
-            "segment_episodes": self.segment_episodes,
-            "last_episodes": self.last_episodes,
-            "snapshots": self.snapshots,
-            "policy_source": self.policy_source,
-            "ranking": None if self.ranking is None else [m.model_dump() for m in self.ranking],
-            "refined_from": self.refined_from,
-            "waiting": self.waiting,
-        }
-        save_checkpoint(self.folder.last_checkpoint, tensors, meta)
+        save_trainer_checkpoint(self.folder.last_checkpoint, tensors, self.state())
         self.record_progress()
+
+    def state(self) -> TrainerState:
+        """Everything besides the tensors that the loop needs to go on exactly."""
+        return TrainerState(
+            iteration=self.iteration,
+            segment_index=self.segment_index,
+            segment_iteration=self.segment_iteration,
+            step=self.step,
+            episodes=self.episodes,
+            weight=self.weight.tolist(),
+            scales=None if self.scales is None else self.scales.tolist(),
+            obs_norm=None if self.obs_norm is None else self.obs_norm.state_dict(),
+            env=self.env.get_state(),
+            schedule=self.schedule.state_dict(),
+            segment_episodes=self.segment_episodes,
+            last_episodes=self.last_episodes,
+            snapshots=self.snapshots,
+            policy_source=self.policy_source,
+            ranking=self.ranking,
+            refined_from=self.refined_from,
+            waiting=self.waiting,
+        )
 
     def record_progress(self) -> None:
         """run.json's totals as of the checkpoint just written (atomically), so `v2f runs
@@ -617,29 +628,29 @@ class Trainer:
         self.folder.save(record)
 
     def restore(self) -> None:
-        tensors, meta = load_checkpoint(self.folder.last_checkpoint)
+        tensors, state = load_trainer_checkpoint(self.folder.last_checkpoint)
         self.model.load_state_dict(tensors["model"])
         self.optimizer.load_state_dict(tensors["optimizer"])  # moved to the params' device
         torch.set_rng_state(tensors["torch_rng"])
         self.gen.set_state(tensors["minibatch_rng"])
-        self.iteration = meta["iteration"]
-        self.segment_index = meta["segment_index"]
-        self.segment_iteration = meta["segment_iteration"]
-        self.step = meta["step"]
-        self.episodes = meta["episodes"]
-        self.weight = np.asarray(meta["weight"], dtype=float)
-        self.scales = None if meta["scales"] is None else np.asarray(meta["scales"])
+        self.iteration = state.iteration
+        self.segment_index = state.segment_index
+        self.segment_iteration = state.segment_iteration
+        self.step = state.step
+        self.episodes = state.episodes
+        self.weight = np.asarray(state.weight, dtype=float)
+        self.scales = None if state.scales is None else np.asarray(state.scales)
         if self.obs_norm is not None:
-            self.obs_norm.load_state_dict(meta["obs_norm"])
-        self.env.set_state(meta["env"])
+            if state.obs_norm is None:
+                raise ValueError("it holds no observation statistics")
+            self.obs_norm.load_state_dict(state.obs_norm)
+        self.env.set_state(state.env)
         self.collector.resume()
-        # Checkpoints from before the schedule seam called it "picker" (the same state).
-        self.schedule.load_state_dict(meta.get("schedule", meta.get("picker", {})))
-        self.segment_episodes = meta["segment_episodes"]
-        self.last_episodes = meta["last_episodes"]
-        self.snapshots = meta["snapshots"]
-        self.policy_source = meta.get("policy_source")
-        ranking = meta.get("ranking")
-        self.ranking = None if ranking is None else [CcsMember(**m) for m in ranking]
-        self.refined_from = meta.get("refined_from")
-        self.waiting = meta.get("waiting", [])
+        self.schedule.load_state_dict(state.schedule)
+        self.segment_episodes = state.segment_episodes
+        self.last_episodes = state.last_episodes
+        self.snapshots = state.snapshots
+        self.policy_source = state.policy_source
+        self.ranking = state.ranking
+        self.refined_from = state.refined_from
+        self.waiting = state.waiting

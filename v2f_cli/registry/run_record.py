@@ -10,6 +10,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from v2f_cli.registry.schema import RUN_RECORD
+
 Status = Literal["running", "finished", "failed", "interrupted"]
 
 
@@ -98,21 +100,14 @@ class RunSummary(BaseModel):
     snapshots: list[str] = Field(default_factory=list, description="Every snapshot saved.")
     W: list[list[float]] | None = Field(None, description="The final IORM (PPO_CCS).")
     delta_max: float | None = Field(
-        None,
-        description=(
-            "AOLS's final Delta_max over the whole simplex (None: infinite); in runs without "
-            "final_bound, the last phase's region's."
-        ),
+        None, description="AOLS's final Delta_max over the whole simplex (None: infinite)."
     )
     delta_r: float | None = Field(
         None, description="AOLS's final Delta_r, over the same weights as delta_max."
     )
     final_bound: FinalBound | None = Field(
         None,
-        description=(
-            "The corners behind delta_max, over the whole simplex (None: PPO, or a run "
-            "recorded before the final bound covered the whole simplex)."
-        ),
+        description="The corners behind delta_max, over the whole simplex (None: PPO).",
     )
 
     @property
@@ -130,38 +125,15 @@ class RunSummary(BaseModel):
         return offered
 
 
-#: What a setting was before run.json recorded it: records from before the engine
-#: setting existed were stepped by the sync engine; from before policy reuse they
-#: carried the one actor over (reuse = last); from before these settings they had no
-#: refinement and trained on the CPU; from before segment-end replays AOLS got the
-#: training returns; from before these settings they started at log std 0 with the
-#: first phase; from before reuse_optimizer a switching segment got a fresh Adam; and
-#: the selection replayed 5 episodes per member until its count was recorded; S held
-#: no policy from before a run's training (initial_member) or part-way through its
-#: warm start (warm_members) until those settings were recorded, and no closing segments.
-SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
-    "engine": "sync",
-    "reuse": "last",
-    "refine_share": 0.0,
-    "device": "cpu",
-    "value_by": "training",
-    "log_std_init": 0.0,
-    "warm_share": 0.0,
-    "reuse_optimizer": "fresh",
-    "select_episodes": 5,
-    "initial_member": False,
-    "warm_members": 0,
-    "warm_members_join": "at_once",
-    "close_segments": 0,
-    "close_from": "refinement",
-}
-
-
 class RunRecord(BaseModel):
     """The record of one run, kept in ``runs/<id>/run.json``."""
 
     model_config = ConfigDict(extra="forbid")
 
+    schema_version: int = Field(
+        RUN_RECORD.version,
+        description="The layout of this record; a v2f reads only its own (registry/schema.py).",
+    )
     id: str
     env: str
     algo: str
@@ -180,9 +152,3 @@ class RunRecord(BaseModel):
     summary: RunSummary = Field(default_factory=RunSummary)
     pid: int = Field(default_factory=os.getpid)
     host: str = Field(default_factory=socket.gethostname)
-
-    @property
-    def settings(self) -> dict[str, Any]:
-        """The run's config with every setting it was trained with, also those that
-        run.json did not record yet when it was made (``SETTINGS_BEFORE_RECORDED``)."""
-        return SETTINGS_BEFORE_RECORDED | self.config

@@ -17,6 +17,7 @@ import socket
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from pydantic import ValidationError
 
 from v2f_cli.errors import StorageError, UserError
 from v2f_cli.registry.run_record import RunRecord, now_iso
+from v2f_cli.registry.schema import RUN_RECORD
 from v2f_cli.registry.storage import write_atomic
 
 RUN_FILE = "run.json"
@@ -73,13 +75,24 @@ class RunFolder:
         return self.checkpoints / "last.pt"
 
     def load(self) -> RunRecord:
+        """The record, refused in one line if it is of another schema version."""
         try:
-            return RunRecord.model_validate_json(self.record_path.read_text())
+            data = json.loads(self.record_path.read_text())
         except FileNotFoundError:
             raise UserError(f"{self.path} is not a run folder (no {RUN_FILE})") from None
-        except (ValidationError, json.JSONDecodeError, OSError) as err:
-            first = str(err).splitlines()[0]
-            raise UserError(f"{self.record_path} is not a valid run record: {first}") from None
+        except (json.JSONDecodeError, OSError) as err:
+            raise self._invalid(err) from None
+        if not isinstance(data, dict):
+            raise self._invalid("not a JSON object")
+        RUN_RECORD.check(self.record_path, data.get("schema_version"))
+        try:
+            return RunRecord.model_validate(data)
+        except ValidationError as err:
+            raise self._invalid(err) from None
+
+    def _invalid(self, err: object) -> UserError:
+        first = str(err).splitlines()[0]
+        return UserError(f"{self.record_path} is not a valid run record: {first}")
 
     def save(self, record: RunRecord) -> None:
         """Write run.json atomically, so a crash never leaves half a record."""
@@ -173,21 +186,34 @@ def open_run(ref: str | Path, runs_dir: Path | None = None) -> RunFolder:
     raise UserError(f"no run '{ref}' as a path{where}; see 'v2f runs list'")
 
 
-def list_runs(runs_dir: Path) -> list[tuple[RunFolder, RunRecord]]:
-    """Every readable run in the registry, oldest first; unreadable folders are skipped."""
+@dataclass
+class RunListing:
+    """The registry's runs: those this v2f reads, oldest first, and for each run folder
+    it cannot read (damaged, or of another schema version) the one line saying why."""
+
+    runs: list[tuple[RunFolder, RunRecord]] = field(default_factory=list)
+    unreadable: list[str] = field(default_factory=list)
+
+
+def scan_runs(runs_dir: Path) -> RunListing:
+    listing = RunListing()
     if not runs_dir.is_dir():
-        return []
-    found = []
+        return listing
     for path in sorted(runs_dir.iterdir()):
         if not (path / RUN_FILE).is_file():
             continue
         folder = RunFolder(path)
         try:
-            found.append((folder, folder.load()))
-        except UserError:
-            continue
-    found.sort(key=lambda item: (item[1].created, item[1].id))
-    return found
+            listing.runs.append((folder, folder.load()))
+        except UserError as err:
+            listing.unreadable.append(str(err))
+    listing.runs.sort(key=lambda item: (item[1].created, item[1].id))
+    return listing
+
+
+def list_runs(runs_dir: Path) -> list[tuple[RunFolder, RunRecord]]:
+    """Every readable run in the registry, oldest first; unreadable folders are skipped."""
+    return scan_runs(runs_dir).runs
 
 
 def _process_alive(pid: int) -> bool:

@@ -72,8 +72,8 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
             "selected": policy.snapshot == summary.selected,
         }
         members.append(entry)
-    # A finished run's bound is over the whole simplex; the last record's is over the
-    # region its phase proposed weights in (all of a record's before final_bound existed).
+    # A finished run's bound is over the whole simplex; an unfinished one shows its last
+    # record's, over the region of the phase it was in.
     final = summary.final_bound
     corners, deltas = (last, last) if final is None else (final, summary)
     bound = {key: getattr(corners, key) for key in FinalBound.model_fields} | {
@@ -93,8 +93,8 @@ def ccs_run_data(folder: RunFolder, record: RunRecord) -> dict:
         "selected": summary.selected,
         "refined": None if summary.refined is None else summary.refined.model_dump(),
         "members": members,
-        "value_by": record.settings["value_by"],  # what measured the values in S
-        "value_episodes": record.config.get("value_episodes"),
+        "value_by": record.config["value_by"],  # what measured the values in S
+        "value_episodes": record.config["value_episodes"],
         **bound,
         "step": last.step,
         "episodes": last.episodes,
@@ -213,21 +213,14 @@ def history_table(data: dict) -> Table:
             _num(h["delta_r"]),
         )
     table.caption = (
-        f"Delta_r: {history_scope(data)}; inf: the optimistic bound is still unbounded"
+        "Delta_r: inside the phase's region R_i for a phase's segments, over the whole "
+        "simplex otherwise; inf: the optimistic bound is still unbounded"
     ) + (
         "; segment (warmK): the warm start's policy part-way, offered once the phases ended"
         if any(h.get("offered") for h in data["history"])
         else ""
     )
     return table
-
-
-def history_scope(data: dict) -> str:
-    """Which weights each history row's Delta_r bounds."""
-    if data.get("bound_over") == "region" and data["status"] == "finished":
-        # recorded before the phases' end lifted the region
-        return "inside the region of the phase AOLS was in (the last phase's after the phases)"
-    return "inside the phase's region R_i for a phase's segments, over the whole simplex otherwise"
 
 
 def summary_lines(data: dict) -> list[str]:

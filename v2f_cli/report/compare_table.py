@@ -241,7 +241,7 @@ POOLED_OVER = frozenset({"seed", "checkpoint_every"})
 
 def _flat_settings(record: RunRecord) -> dict[str, str]:
     flat: dict[str, str] = {}
-    for key, value in record.settings.items():
+    for key, value in record.config.items():
         items = value.items() if isinstance(value, dict) else [(None, value)]
         for sub, v in items:
             flat[key if sub is None else f"{key}.{sub}"] = json.dumps(v, sort_keys=True)

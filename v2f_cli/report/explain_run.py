@@ -61,7 +61,7 @@ def selection_note(
     here = f"replayed on these {episodes} episodes from seed {seed}, {names} {scores} higher"
     by = record.summary.selected_by
     if by == "eval":
-        n = int(record.settings["select_episodes"])
+        n = int(record.config["select_episodes"])
         recorded = {m.snapshot: m.utility_selection for m in record.summary.ccs}
         if record.summary.refined is not None:
             recorded[record.summary.refined.snapshot] = record.summary.refined.utility_selection
@@ -82,7 +82,7 @@ def selection_note(
             f"seed {SELECTION_SEED}){utilities}; {here}: the two sets of episodes rank them "
             "differently."
         )
-    if by == "training" and record.settings["value_by"] == "eval":
+    if by == "training" and record.config["value_by"] == "eval":
         return (
             f"The run selected {chosen} by the values S holds (select_by = training), which "
             f"are replays on other episodes (value_by = eval, from seed {VALUE_SEED}); "
@@ -143,7 +143,7 @@ def explanation_data(
         )
     preference = record.summary.preference
     if preference is None:
-        prefer = str(record.config.get("prefer", "env"))
+        prefer = str(record.config["prefer"])
         preference = preference_weights(preset, prefer).tolist()
         notes.append(
             f"run.json records no preference; this uses --prefer {prefer} from its config."

@@ -8,6 +8,7 @@ skipped, interrupted and failed ones are resumed from their run folder.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Literal
 
@@ -15,6 +16,7 @@ from pydantic import BaseModel, Field, ValidationError
 
 from v2f_cli.errors import UserError
 from v2f_cli.registry.run_record import now_iso
+from v2f_cli.registry.schema import SWEEP_RECORD
 from v2f_cli.registry.storage import write_atomic
 from v2f_cli.sweep.spec import SweepSpec
 
@@ -35,6 +37,10 @@ class TrialRecord(BaseModel):
 
 
 class SweepRecord(BaseModel):
+    schema_version: int = Field(
+        SWEEP_RECORD.version,
+        description="The layout of this record; a v2f reads only its own (registry/schema.py).",
+    )
     id: str
     spec: SweepSpec
     created: str = Field(default_factory=now_iso)
@@ -71,8 +77,13 @@ def open_or_create(runs_dir: Path, spec: SweepSpec) -> SweepRecord:
 
 
 def load_record(path: Path) -> SweepRecord:
+    """The record, refused in one line if it is of another schema version."""
     try:
-        return SweepRecord.model_validate_json(path.read_text())
+        data = json.loads(path.read_text())
+        if not isinstance(data, dict):
+            raise ValueError("not a JSON object")
+        SWEEP_RECORD.check(path, data.get("schema_version"))
+        return SweepRecord.model_validate(data)
     except (OSError, ValidationError, ValueError) as err:
         first = str(err).splitlines()[0]
         raise UserError(f"{path} is not a valid sweep record: {first}") from None
@@ -96,14 +107,16 @@ def find_sweep(runs_dir: Path, ref: str) -> SweepRecord:
     return load_record(matches[0])
 
 
-def list_sweeps(runs_dir: Path) -> list[SweepRecord]:
+def list_sweeps(runs_dir: Path) -> tuple[list[SweepRecord], list[str]]:
+    """The sweeps this v2f reads, oldest first, and one line for each record it cannot
+    read (damaged, or of another schema version) saying why."""
     folder = sweeps_dir(runs_dir)
     if not folder.is_dir():
-        return []
-    out = []
+        return [], []
+    out, unreadable = [], []
     for path in sorted(folder.glob("*.json")):
         try:
             out.append(load_record(path))
-        except UserError:
-            continue
-    return sorted(out, key=lambda r: r.created)
+        except UserError as err:
+            unreadable.append(str(err))
+    return sorted(out, key=lambda r: r.created), unreadable
