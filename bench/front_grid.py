@@ -143,7 +143,7 @@ def dominated_by_env_ppo(evaluated, cells: list[dict]) -> None:
     env_ppo = {
         record.seed: np.array(results[str(record.summary.selected)].mean)
         for record, results in evaluated
-        if record.algo == "ppo" and record.config.get("objective") == "env"
+        if record.algo == "ppo" and record.config["objective"] == "env"
     }
     for (record, results), cell in zip(evaluated, cells, strict=True):
         if not method_of(record.algo).has_ccs:
@@ -188,10 +188,9 @@ def main(argv: list[str] | None = None) -> None:
     for path in args.results or []:
         data = json.loads(path.read_text())
         for r in data["trials"]:  # a v2f sweep record
-            if r.get("run"):
+            if r["run"] is not None:
                 wall[r["run"]] = r["wall_seconds"]
-                if r.get("label"):  # a sweep's label tells its settings apart
-                    labels[r["run"]] = r["label"]
+                labels[r["run"]] = r["label"]  # a sweep's label tells its settings apart
     runs = [(f, r) for d in args.runs_dir for f, r in list_runs(d) if r.status == "finished"]
     if args.env is not None:
         runs = [(f, r) for f, r in runs if r.env == args.env]

@@ -94,8 +94,8 @@ def main(argv: list[str] | None = None) -> None:
     listed = {
         t["run"]
         for path in args.results
-        for t in json.loads(path.read_text()).get("trials", [])
-        if t.get("run")
+        for t in json.loads(path.read_text())["trials"]
+        if t["run"] is not None
     }
     runs = [
         (f, r)

@@ -18,8 +18,8 @@ from v2f_cli.learn import records as rec
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.schedule import plan_segments, refine_weight
 from v2f_cli.registry.checkpoints import load_checkpoint
-from v2f_cli.registry.schema import SNAPSHOT
 from v2f_cli.registry.mcap_log import read_log
+from v2f_cli.registry.schema import SNAPSHOT
 
 REFINE = TINY | {"refine_share": 0.25}  # 16 iterations: 12 for AOLS, 4 refining
 

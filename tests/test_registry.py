@@ -14,7 +14,6 @@ from typer.testing import CliRunner
 from v2f_cli.cli import app
 from v2f_cli.errors import UserError
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
-from v2f_cli.registry.schema import CHECKPOINT
 from v2f_cli.registry.runs import (
     create_run,
     list_runs,
@@ -23,6 +22,7 @@ from v2f_cli.registry.runs import (
     resolve_runs_dir,
     shown_status,
 )
+from v2f_cli.registry.schema import CHECKPOINT
 
 runner = CliRunner()
 

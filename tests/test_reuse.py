@@ -12,8 +12,8 @@ from v2f_cli.learn import records as rec
 from v2f_cli.learn.schedule import AolsSchedule, Segment, plan_segments
 from v2f_cli.learn.session import StopFlag, reopen_run, run_training
 from v2f_cli.registry.checkpoints import load_checkpoint
-from v2f_cli.registry.schema import SNAPSHOT
 from v2f_cli.registry.mcap_log import read_log
+from v2f_cli.registry.schema import SNAPSHOT
 
 REUSE = TINY | {"reuse": "best"}  # the default, stated: these tests are about it
 
@@ -110,7 +110,8 @@ def test_member_adam_restores_the_optimiser_state_the_member_was_saved_with(tmp_
             assert torch.equal(now["state"][key][name], tensor), (key, name)
     # the default keeps snapshots as they were: no optimiser in them, a fresh one on a switch
     plain, _, _ = train(REUSE, tmp_path / "fresh")
-    assert all("optimizer" not in load_checkpoint(p, SNAPSHOT)[0] for p in plain.policies.glob("*.pt"))
+    snapshots = plain.policies.glob("*.pt")
+    assert all("optimizer" not in load_checkpoint(p, SNAPSHOT)[0] for p in snapshots)
 
 
 def test_member_adam_runs_are_seeded_resume_exactly_and_train_differently(tmp_path):

@@ -196,6 +196,7 @@ class RunListing:
 
 
 def scan_runs(runs_dir: Path) -> RunListing:
+    """Every run folder in ``runs_dir``, read or with the reason it could not be."""
     listing = RunListing()
     if not runs_dir.is_dir():
         return listing
