@@ -62,7 +62,7 @@ def test_resolved_values_round_trip():
     text = config_toml(cfg)
     assert build_config(tomllib.loads(text)) == cfg
     assert "steps = 5000  # default: 1000000" in text
-    assert 'objective = "env"  # default: not set' in text
+    assert 'objective = "env"  # default\n' in text  # --algo ppo's
 
 
 def test_a_none_that_is_not_the_default_says_toml_cannot_hold_it():
@@ -159,3 +159,30 @@ def test_the_shipped_zoo_refine_config_is_the_measured_setup(tmp_path, monkeypat
     assert cfg.refine_share != TrainConfig().refine_share  # not the default
     # and the rest of what it was measured with, whatever today's defaults are
     assert (cfg.warm_share, cfg.log_std_init, cfg.select_episodes) == (0.0, 0.0, 5)
+
+
+def test_a_default_that_does_not_apply_is_the_methods_and_given_values_stay():
+    ppo = build_config({"algo": "ppo"})
+    assert (ppo.objective, ppo.warm_share, ppo.refine_share) == ("env", 0.0, 0.0)
+    assert (ppo.initial_member, ppo.warm_members) == (False, 0)
+    training = build_config({"value_by": "training"})
+    assert (training.initial_member, training.warm_members) == (False, 0)
+    assert training.warm_share == TrainConfig().warm_share  # it still applies
+    assert build_config({"warm_share": 0.0}).warm_members == 0
+    assert build_config({"warm_share": 0.0}).initial_member  # replayed values: it applies
+    # what a user gives is never changed: every resolved config rebuilds as itself
+    for given in ({}, {"algo": "ppo"}, {"value_by": "training"}, {"warm_share": 0.0}):
+        cfg = build_config(given)
+        assert build_config(cfg.model_dump()) == cfg
+    # and a given value that contradicts the method is refused, not replaced
+    with pytest.raises(UserError, match="initial_member is for --algo ppo-ccs"):
+        build_config(TrainConfig().model_dump() | {"value_by": "training"})
+
+
+def test_print_config_marks_the_methods_defaults():
+    text = config_toml(build_config({"algo": "ppo"}))
+    assert "warm_share = 0.0  # default\n" in text
+    assert "initial_member = false  # default\n" in text
+    text = config_toml(build_config({"algo": "ppo-ccs", "warm_share": 0.0}))
+    assert "warm_share = 0.0  # default: 0.65\n" in text
+    assert "warm_members = 0  # default\n" in text

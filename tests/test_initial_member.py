@@ -61,7 +61,9 @@ def test_the_untrained_policy_goes_on_only_where_it_is_strictly_best():
     )
     stander, runner = np.array([0.0, 1.0]), np.array([3.0, -2.0])
     assert schedule.add_member("init", stander, stander, None).snapshot == "init"
-    schedule.end_segment(Segment(1, 0, 0, 1), np.array([1.0, 0.0]), runner, runner)
+    schedule.end_segment(
+        Segment("phase", 1, 0, 1, objective=0), np.array([1.0, 0.0]), runner, runner
+    )
     corner = np.array([0.5, 0.5])
     assert float(corner @ stander) == float(corner @ runner)
     assert schedule.start_policy(np.array([0.0, 1.0])) == "init"
@@ -71,7 +73,9 @@ def test_the_untrained_policy_goes_on_only_where_it_is_strictly_best():
     # without the untrained policy: (1, 0) and (0, 1) tie at the centre, first kept
     plain = AolsSchedule(plan_segments(8, [0, 1], [1, 1], 4), ["a", "b"], "marginal", 1e-3, "best")
     for k, v in enumerate([[1.0, 0.0], [0.0, 1.0]]):
-        plain.end_segment(Segment(1, k, k, 1), np.eye(2)[k], np.array(v), np.array(v))
+        plain.end_segment(
+            Segment("phase", 1, k, 1, objective=k), np.eye(2)[k], np.array(v), np.array(v)
+        )
     assert plain.start_policy(corner) == "seg000"
 
 

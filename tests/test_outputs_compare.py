@@ -226,25 +226,3 @@ def test_a_sweep_over_several_envs_is_compared_one_env_at_a_time(runs):
     assert data["env"] == "toy" and [r["run"] for c in data["columns"] for r in c["runs"]] == [ccs]
     missing = runner.invoke(app, ["compare", "--sweep", record.id, "--env", "reacher"])
     assert "no finished trial on reacher (it has toy, toy3)" in one_error_line(missing)
-
-
-def test_a_column_that_pools_runs_of_different_settings_says_so(runs):
-    root, _, ppo = runs
-    # the same label, a later default: a seed apart, the column pools alike runs quietly
-    clone(root, ppo, "zz-second-seed", seed=1)
-    assert json.loads(compare("ppo (r1)"))["columns"][0]["mixed_settings"] == []
-    record = json.loads((root / ppo / "run.json").read_text())
-    config = record["config"] | {"seed": 2, "num_envs": 8}
-    config["ppo"] = config["ppo"] | {"lr": 0.001}
-    clone(root, ppo, "zz-other-setup", config=config, created="2999-01-01T00:00:00+00:00")
-    result = runner.invoke(app, ["compare", "ppo (r1)", "--episodes", "2", "--format", "json"])
-    assert result.exit_code == 0, result.output
-    (col,) = json.loads(result.stdout)["columns"]
-    assert col["n_runs"] == 3
-    assert col["mixed_settings"] == [
-        f"num_envs: {record['config']['num_envs']} (2 runs), 8 (1 run)",
-        f"ppo.lr: {record['config']['ppo']['lr']} (2 runs), 0.001 (1 run)",
-    ]
-    (note,) = [line for line in result.stderr.splitlines() if line.startswith("note:")]
-    assert "'PPO (R1)' pools runs trained under different settings" in note
-    assert "ppo.lr: " in note and "name run ids" in note

@@ -25,18 +25,18 @@ REFINE = TINY | {"refine_share": 0.25}  # 16 iterations: 12 for AOLS, 4 refining
 
 def test_the_refinement_is_a_last_segment_of_its_share():
     segments = plan_segments(16, [0, 1], [1, 1], 2, refine_share=0.25)
-    assert [(s.phase, s.objective, s.iterations, s.refine) for s in segments] == [
-        (0, 0, 3, False),
-        (0, 0, 3, False),
-        (1, 1, 3, False),
-        (1, 1, 3, False),
-        (2, -1, 4, True),
+    assert [(s.kind, s.phase, s.objective, s.iterations) for s in segments] == [
+        ("phase", 0, 0, 3),
+        ("phase", 0, 0, 3),
+        ("phase", 1, 1, 3),
+        ("phase", 1, 1, 3),
+        ("refine", 2, None, 4),
     ]
     assert sum(s.iterations for s in segments) == 16
     # a tiny share still gets an iteration, and AOLS always keeps one
     assert plan_segments(16, [0, 1], [1, 1], 2, 0.01)[-1].iterations == 1
-    assert sum(not s.refine for s in plan_segments(4, [0, 1], [1, 1], 2, 0.99)) == 1
-    assert not any(s.refine for s in plan_segments(16, [0, 1], [1, 1], 2))
+    assert sum(s.kind == "phase" for s in plan_segments(4, [0, 1], [1, 1], 2, 0.99)) == 1
+    assert all(s.kind == "phase" for s in plan_segments(16, [0, 1], [1, 1], 2))
 
 
 def test_the_refinement_weight_is_the_preference_on_normalised_objectives():

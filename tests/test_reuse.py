@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from learner_helpers import TINY, TOY_SOLVING, assert_seeded_and_resumes, log_without_timing, train
+from learner_helpers import TINY, TOY_SOLVING, log_without_timing, train
 from test_learner import max_utility_loss
 
 from v2f_cli.learn import records as rec
@@ -24,7 +24,9 @@ def schedule_with(values: list[list[float]], reuse: str) -> AolsSchedule:
     )
     for k, v in enumerate(values):
         w = np.eye(2)[k % 2] if k < 2 else np.array([0.5, 0.5])
-        schedule.end_segment(Segment(0, 0, k, 1), w, np.asarray(v), np.asarray(v))
+        schedule.end_segment(
+            Segment("phase", 0, k, 1, objective=0), w, np.asarray(v), np.asarray(v)
+        )
     return schedule
 
 
@@ -89,32 +91,3 @@ def test_reuse_recovers_the_toy_front_at_least_as_well(tmp_path):
     # AOLS's solver slack, last had 0.920, 0.804, 1.362)
     assert losses["best"] <= losses["last"] + 0.05, losses
     assert losses["best"] < 2.0
-
-
-MEMBER_ADAM = REUSE | {"reuse_optimizer": "member"}
-
-
-def test_member_adam_restores_the_optimiser_state_the_member_was_saved_with(tmp_path):
-    folder, trainer, _ = train(MEMBER_ADAM, tmp_path)
-    member = trainer.schedule.front().members[0].snapshot
-    tensors, _ = load_checkpoint(folder.policies / f"{member}.pt")
-    saved = tensors["optimizer"]
-    assert saved["state"], "the member was saved after updates: its moments are there"
-    assert trainer.policy_source != member
-    trainer.continue_from(member)
-    now = trainer.optimizer.state_dict()
-    assert now["state"].keys() == saved["state"].keys()
-    for key, moments in saved["state"].items():
-        for name, tensor in moments.items():
-            assert torch.equal(now["state"][key][name], tensor), (key, name)
-    # the default keeps snapshots as they were: no optimiser in them, a fresh one on a switch
-    plain, _, _ = train(REUSE, tmp_path / "fresh")
-    assert all("optimizer" not in load_checkpoint(p)[0] for p in plain.policies.glob("*.pt"))
-
-
-def test_member_adam_runs_are_seeded_resume_exactly_and_train_differently(tmp_path):
-    assert_seeded_and_resumes(MEMBER_ADAM, tmp_path, stops=(3, 4, 9))
-    fresh, _, _ = train(REUSE, tmp_path / "fresh")
-    member, _, _ = train(MEMBER_ADAM, tmp_path / "member")
-    assert log_without_timing(fresh.log_path) != log_without_timing(member.log_path)
-    assert "(reuse member Adam)" in member.load().label

@@ -22,7 +22,7 @@ from v2f_cli.registry.mcap_log import read_log
 
 def test_fixed_weight_is_e_k_or_the_env_rewards_weight():
     scales = np.array([2.0, 6.0])
-    seg = Segment(0, 0, 0, 5)
+    seg = Segment("phase", 0, 0, 5)
     assert FixedWeight(5, 1, "target2").start_segment(seg, scales).tolist() == [0.0, 1.0]
     # sum_i r_i = sum_i s_i (r_i / s_i): the env reward is w proportional to the scales
     env = FixedWeight(5, None, "env")
@@ -70,55 +70,10 @@ def test_aols_schedule_finds_the_toy_front_and_round_trips():
         front.delta_r,
     )
     np.testing.assert_array_equal(again.W, front.W)
-    seg = Segment(1, 1, 8, 1)
+    seg = Segment("phase", 1, 8, 1, objective=1)
     np.testing.assert_array_equal(
         other.start_segment(seg, np.ones(2)), schedule.start_segment(seg, np.ones(2))
     )
-
-
-def test_rounds_deal_each_phases_segments_over_passes():
-    one = plan_segments(62, [1, 0], [1.0, 1.0], 5)
-    two = plan_segments(62, [1, 0], [1.0, 1.0], 5, rounds=2)
-    # The phases' segments and lengths are one round's; only the order changes.
-    assert [(s.objective, s.iterations) for s in one] == [
-        (1, 7), (1, 6), (1, 6), (1, 6), (1, 6), (0, 7), (0, 6), (0, 6), (0, 6), (0, 6)
-    ]  # fmt: skip
-    assert [(s.objective, s.iterations) for s in two] == [
-        (1, 7), (1, 6), (1, 6), (0, 7), (0, 6), (0, 6), (1, 6), (1, 6), (0, 6), (0, 6)
-    ]  # fmt: skip
-    assert [s.phase for s in two] == [0, 0, 0, 1, 1, 1, 2, 2, 3, 3]
-    assert [s.index for s in two] == list(range(10))
-    # More rounds than segments: a phase sits out the passes it has nothing for.
-    three = plan_segments(4, [0, 1], [1.0, 1.0], 2, refine_share=0.25, rounds=3)
-    assert [(s.phase, s.objective, s.refine) for s in three] == [
-        (0, 0, False), (1, 1, False), (2, 0, False), (6, -1, True)
-    ]  # fmt: skip
-    assert plan_segments(8, [0, 1], [1.0, 1.0], 4, rounds=1) == plan_segments(
-        8, [0, 1], [1.0, 1.0], 4
-    )
-
-
-def test_a_second_round_trains_the_corner_a_later_phase_opened():
-    """A stander found in phase 0 and a runner found in phase 1 cross inside R_0. One
-    round never trains there; the second visit to R_0 does (by hand: 0.8 w0 = 0.9 w1)."""
-    stander, runner = np.array([1.0, 0.1]), np.array([0.2, 1.0])
-
-    def weights(rounds: int) -> list[list[float]]:
-        segments = plan_segments(4, [0, 1], [1.0, 1.0], 2, rounds=rounds)
-        schedule = AolsSchedule(segments, ["stand", "run"], "marginal", 1e-3, "best")
-        seen = []
-        for seg in segments:
-            w = schedule.start_segment(seg, np.ones(2))
-            seen.append(w.round(4).tolist())
-            # The learner finds the stander while it trains mostly for objective 0, the
-            # runner only once it trains for objective 1 (as on HalfCheetah).
-            value = stander if seg.objective == 0 else runner
-            schedule.end_segment(seg, w, value, value)
-        return seen
-
-    assert weights(1) == [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0], [0.5, 0.5]]
-    w0 = round(0.9 / 1.7, 4)
-    assert weights(2)[:3] == [[1.0, 0.0], [0.0, 1.0], [w0, round(1 - w0, 4)]]
 
 
 def test_fixed_w_mode_keeps_the_identity():
@@ -135,8 +90,6 @@ def test_methods_name_their_schedule_label_and_ccs():
     assert not method_of("ppo").has_ccs and method_of("ppo-ccs").has_ccs
     assert method_of("ppo").label(ppo, preset) == "PPO (R2)"
     assert method_of("ppo-ccs").label(ccs, preset) == "PPO_CCS (corner)"
-    rounds = build_config({"env": "toy", "phase_rounds": 2})
-    assert method_of("ppo-ccs").label(rounds, preset) == "PPO_CCS (rounds 2)"
     assert isinstance(method_of("ppo").schedule(ppo, preset), FixedWeight)
     assert isinstance(method_of("ppo-ccs").schedule(ccs, preset), AolsSchedule)
     with pytest.raises(UserError, match="known: ppo, ppo-ccs"):
@@ -152,7 +105,7 @@ class RecordingSchedule(FixedWeight):
     def __init__(self, iterations: int):
         super().__init__(iterations, None, "half")
         half = iterations // 2
-        self.segments = [Segment(0, 0, 0, half), Segment(0, 0, 1, iterations - half)]
+        self.segments = [Segment("phase", 0, 0, half), Segment("phase", 0, 1, iterations - half)]
         self.calls: list[tuple] = []
 
     def start_segment(self, seg, scales):

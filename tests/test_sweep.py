@@ -305,8 +305,6 @@ def test_the_benchmark_sweep_files_are_valid():
                 named = {"warm_share", "select_episodes", "value_by"}
                 if trial.config().value_by == "eval":
                     named |= {"initial_member", "warm_members"}
-                if trial.config().warm_members:
-                    named.add("warm_members_join")
                 assert named <= set(trial.settings), (path, trial)
 
 

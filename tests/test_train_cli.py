@@ -35,6 +35,11 @@ runner = CliRunner()
         (["mo:deep-sea-treasure-v0"], "needs continuous (Box) actions"),
         (["toy", "--engine", "envpool"], "no EnvPool version; use --engine sync"),
         (["toy", "--engine", "gpu"], "bad setting 'engine'"),
+        (["toy", "--algo", "ppo", "--warm", "0.5"], "warm_share are for --algo ppo-ccs"),
+        (["toy", "--algo", "ppo", "--refine", "0.1"], "warm_share are for --algo ppo-ccs"),
+        (["toy", "--objective", "target1"], "--objective is for --algo ppo"),
+        (["toy", "--frame-stack", "2"], "pixel_ settings are for --obs pixels"),
+        (["toy", "--warm", "0.7", "--refine", "0.3"], "must leave the phases some budget"),
     ],
 )
 def test_bad_input_is_one_line_and_touches_nothing(args, message, isolated_runs_dir):
@@ -42,6 +47,28 @@ def test_bad_input_is_one_line_and_touches_nothing(args, message, isolated_runs_
     assert result.exit_code == 2, result.output
     assert message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+    assert not isolated_runs_dir.exists() or not any(isolated_runs_dir.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("options", "text", "message"),
+    [
+        (["--value-by", "training"], "initial_member = true", "initial_member is for"),
+        (["--algo", "ppo"], "initial_member = true", "initial_member is for"),
+        (["--warm", "0"], "warm_members = 2", "warm_members is for"),
+        (["--value-by", "training"], "warm_members = 1", "warm_members is for"),
+        (["--algo", "ppo"], "warm_share = 0.65", "warm_share are for --algo ppo-ccs"),
+    ],
+)
+def test_a_contradiction_in_the_settings_is_refused_in_one_line(
+    options, text, message, tmp_path, isolated_runs_dir
+):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text + "\n")
+    result = runner.invoke(app, ["train", "toy", "--config", str(cfg), *options])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith("error: contradictory settings: ") and message in line
     assert not isolated_runs_dir.exists() or not any(isolated_runs_dir.iterdir())
 
 

@@ -23,28 +23,29 @@ WARM = TINY | {
 
 def test_the_warm_start_is_a_first_segment_of_its_share():
     segments = plan_segments(16, [0, 1], [1, 1], 2, warm_share=0.25)
-    assert [(s.phase, s.objective, s.iterations, s.warm) for s in segments] == [
-        (0, -1, 4, True),
-        (1, 0, 3, False),
-        (1, 0, 3, False),
-        (2, 1, 3, False),
-        (2, 1, 3, False),
+    assert [(s.kind, s.phase, s.objective, s.iterations) for s in segments] == [
+        ("warm", 0, None, 4),
+        ("phase", 1, 0, 3),
+        ("phase", 1, 0, 3),
+        ("phase", 2, 1, 3),
+        ("phase", 2, 1, 3),
     ]
     assert [s.index for s in segments] == list(range(5))
     # with a refinement too: warm first, refine last, the phases between keep the rest
     both = plan_segments(16, [0, 1], [1, 1], 2, refine_share=0.25, warm_share=0.25)
-    assert [(s.phase, s.iterations, s.warm, s.refine) for s in both] == [
-        (0, 4, True, False),
-        (1, 2, False, False),
-        (1, 2, False, False),
-        (2, 2, False, False),
-        (2, 2, False, False),
-        (3, 4, False, True),
+    assert [(s.kind, s.phase, s.iterations) for s in both] == [
+        ("warm", 0, 4),
+        ("phase", 1, 2),
+        ("phase", 1, 2),
+        ("phase", 2, 2),
+        ("phase", 2, 2),
+        ("refine", 3, 4),
     ]
     # a tiny share still gets an iteration, and the phases always keep one
     assert plan_segments(16, [0, 1], [1, 1], 2, warm_share=0.01)[0].iterations == 1
-    assert sum(not s.warm for s in plan_segments(4, [0, 1], [1, 1], 2, warm_share=0.99)) == 1
-    assert not any(s.warm for s in plan_segments(16, [0, 1], [1, 1], 2))
+    nearly_all = plan_segments(4, [0, 1], [1, 1], 2, warm_share=0.99)
+    assert sum(s.kind == "phase" for s in nearly_all) == 1
+    assert all(s.kind == "phase" for s in plan_segments(16, [0, 1], [1, 1], 2))
 
 
 def test_warm_share_is_for_ppo_ccs_leaves_the_phases_a_budget_and_is_labelled():

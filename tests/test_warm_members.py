@@ -41,7 +41,6 @@ WARM = TINY | {
     "warm_members": 0,
 }
 PART_WAY = WARM | {"warm_members": 3}  # joining S after the phases
-AT_ONCE = PART_WAY | {"warm_members_join": "at_once"}
 
 
 def test_the_points_are_evenly_spaced_before_the_end():
@@ -73,9 +72,8 @@ def test_a_part_way_member_joins_s_without_exploring_a_weight():
     assert schedule.add_member("warm2", part_way - 1, part_way - 1, None).snapshot is None
 
 
-@pytest.mark.parametrize("settings", [PART_WAY, AT_ONCE], ids=["after_phases", "at_once"])
-def test_the_warm_start_part_way_is_measured_by_replays_and_offered_to_s(tmp_path, settings):
-    folder, trainer, result = train(settings, tmp_path)
+def test_the_warm_start_part_way_is_measured_by_replays_and_offered_to_s(tmp_path):
+    folder, trainer, result = train(PART_WAY, tmp_path)
     assert result.status == "finished"
     batch = trainer.cfg.batch_size
     record = folder.load()
@@ -98,34 +96,29 @@ def test_the_warm_start_part_way_is_measured_by_replays_and_offered_to_s(tmp_pat
     assert len(segments) == 5
     assert all(not is_warm_snapshot(str(r["snapshot"])) for r in segments)
     offered = [r for r in records if r.get("offered") is not None]
-    if settings is AT_ONCE:
-        assert offered == []
-    else:
-        assert [r["offered"] for r in offered] == ["warm1", "warm2", "warm3"]
-        assert records[-3:] == offered  # once the phases have ended
-        for r in offered:  # a snapshot only for those that entered
-            assert r["entered"] == (folder.policies / f"{r['offered']}.pt").is_file()
-            assert r["entered"] == (r["offered"] in snapshots)
+    assert [r["offered"] for r in offered] == ["warm1", "warm2", "warm3"]
+    assert records[-3:] == offered  # once the phases have ended
+    for r in offered:  # a snapshot only for those that entered
+        assert r["entered"] == (folder.policies / f"{r['offered']}.pt").is_file()
+        assert r["entered"] == (r["offered"] in snapshots)
     if any(is_warm_snapshot(m.snapshot) for m in record.summary.ccs):
         data = ccs_run_data(folder, record)
         assert "the warm start part-way, no weight explored" in str(members_table(data).caption)
 
 
-@pytest.mark.parametrize("settings", [PART_WAY, AT_ONCE], ids=["after_phases", "at_once"])
-def test_the_warm_start_trains_as_without_them(tmp_path, settings):
+def test_the_warm_start_and_the_phases_train_as_without_them(tmp_path):
     a, _, _ = train(WARM, tmp_path / "a")
-    b, _, _ = train(settings, tmp_path / "b")
+    b, _, _ = train(PART_WAY, tmp_path / "b")
 
     def updates(folder, segments):
         log = log_without_timing(folder.log_path)
         return [(t, d) for t, d in log if t == rec.TOPIC_UPDATE and d["segment"] in segments]
 
     assert len(updates(a, {0})) == 8
-    assert updates(a, {0}) == updates(b, {0})
-    if settings is PART_WAY:  # and so do the phases, which see S as without them
-        assert updates(a, range(5)) == updates(b, range(5))
-        segments = [r for r in ccs_records(b) if r.get("offered") is None]
-        assert ccs_records(a) == segments
+    # the phases too, which see S as without them
+    assert updates(a, range(5)) == updates(b, range(5))
+    segments = [r for r in ccs_records(b) if r.get("offered") is None]
+    assert ccs_records(a) == segments
 
 
 def test_after_the_phases_they_join_before_the_refinement_starts(tmp_path):
@@ -141,22 +134,15 @@ def test_after_the_phases_they_join_before_the_refinement_starts(tmp_path):
     assert phases[:15] == [(t, d) for t, d in log if t == rec.TOPIC_UPDATE][:15]
 
 
-@pytest.mark.parametrize(
-    ("settings", "stops"),
-    [(PART_WAY, (3, 9, 15)), (AT_ONCE, (2, 3, 9))],
-    ids=["after_phases", "at_once"],
-)
-def test_runs_with_warm_members_are_seeded_and_resume_exactly(tmp_path, settings, stops):
-    assert_seeded_and_resumes(settings, tmp_path, stops=stops)
+def test_runs_with_warm_members_are_seeded_and_resume_exactly(tmp_path):
+    assert_seeded_and_resumes(PART_WAY, tmp_path, stops=(3, 9, 15))
 
 
 def test_the_label_says_so_and_other_setups_refuse_it(tmp_path):
     label = toy_label
     assert "warm members" not in label(PART_WAY)  # the defaults
-    assert "(warm members at once)" in label(AT_ONCE)
     assert "(no warm members)" in label(WARM)
     assert "(warm members 2)" in label(WARM | {"warm_members": 2})
-    assert "(warm members 2 at once)" in label(AT_ONCE | {"warm_members": 2})
     # the default, and left out where it cannot be: training values, no warm start, PPO
     assert build_config({"env": "toy"}).warm_members == 3
     assert build_config(TINY).warm_members == 0

@@ -27,25 +27,42 @@ class PPOConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    clip: float = Field(0.2, gt=0, description="PPO clip range epsilon for the probability ratio.")
-    lr: float = Field(3e-4, gt=0, description="Adam learning rate.")
-    adam_eps: float = Field(
-        1e-5, gt=0, description="Adam epsilon (1e-5 as in the PPO reference implementations)."
+    clip: float = Field(
+        0.2,
+        gt=0,
+        description="PPO clip range of the probability ratio; larger lets an update go further.",
     )
-    gamma: float = Field(0.99, ge=0, le=1, description="Discount factor for GAE and returns.")
-    gae_lambda: float = Field(0.95, ge=0, le=1, description="GAE lambda.")
-    epochs: int = Field(10, ge=1, description="Passes over the rollout per update.")
+    lr: float = Field(
+        3e-4, gt=0, description="Adam learning rate; lower it if the training diverges."
+    )
+    adam_eps: float = Field(
+        1e-5,
+        gt=0,
+        description="Adam epsilon (1e-5 as in the PPO reference implementations); rarely changed.",
+    )
+    gamma: float = Field(
+        0.99, ge=0, le=1, description="Discount factor for GAE and returns: the horizon."
+    )
+    gae_lambda: float = Field(
+        0.95, ge=0, le=1, description="GAE lambda: lower trades variance for bias."
+    )
+    epochs: int = Field(
+        10, ge=1, description="Passes over the rollout per update; more learns more from each."
+    )
     num_minibatches: int = Field(
         8,
         ge=1,
         description=(
-            "Minibatches per epoch; 8 of the default 4096-sample rollout are 512 samples "
-            "each (the paper's shape: 32 of 16384)."
+            "Minibatches per epoch: 8 of the default 4096-sample rollout are 512 samples "
+            "each (the paper's shape: 32 of 16384); change it with num_steps or num_envs "
+            "to keep that size."
         ),
     )
-    ent_coef: float = Field(0.0, ge=0, description="Entropy bonus coefficient.")
+    ent_coef: float = Field(
+        0.0, ge=0, description="Entropy bonus coefficient, for more exploration."
+    )
     vf_coef: float = Field(
-        0.5, ge=0, description="Coefficient of the summed per-objective value losses."
+        0.5, ge=0, description="Weight of the summed per-objective value losses: the critics' pace."
     )
     max_grad_norm: float | None = Field(
         0.5, gt=0, description="Clip the gradient norm to this; None disables clipping."
@@ -54,23 +71,27 @@ class PPOConfig(BaseModel):
         "joint",
         description=(
             "'joint' clips the norm of all gradients together (standard PPO); 'separate' "
-            "clips the actor's and the critics' gradients each on its own, so large value "
-            "losses cannot shrink the policy step."
+            "clips the actor's and the critics' each on its own, where large value losses "
+            "would shrink the policy step."
         ),
     )
     norm_adv: bool = Field(
-        True, description="Normalise the scalarized advantages per minibatch (mean 0, std 1)."
+        True,
+        description="Normalise the scalarized advantages per minibatch (mean 0, std 1); off keeps "
+        "their scale.",
     )
     target_kl: float | None = Field(
         None,
         gt=0,
         description=(
-            "Stop the update early, before the optimizer step, once a minibatch's approx KL "
-            "exceeds this; None never stops."
+            "Stop an update early, before the optimizer step, once a minibatch's approx KL "
+            "exceeds this, to keep updates small; None never stops."
         ),
     )
     clip_vloss: bool = Field(
-        False, description="Clip each value prediction to +-clip around its rollout value."
+        False,
+        description="Clip each value prediction to +-clip around its rollout value, to keep the "
+        "critics near what they predicted.",
     )
 
 
@@ -80,25 +101,37 @@ Reuse = Literal["last", "best"]
 
 
 class TrainConfig(BaseModel):
-    """One training run. Defaults are the paper's Ant setup where the paper gives one."""
+    """One training run. Defaults are v2f's PPO_CCS setup (docs/METHOD.md says why each)."""
 
     model_config = ConfigDict(extra="forbid")
 
     env: str = Field("ant", description="Environment preset (see 'v2f envs').")
-    algo: Algo = Field("ppo-ccs", description="ppo-ccs (V2f-MORL) or ppo (single objective).")
+    algo: Algo = Field(
+        "ppo-ccs",
+        description=(
+            "ppo-ccs (V2f-MORL: a CCS of policies to choose from and explain) or ppo (one "
+            "policy on one objective, the baseline)."
+        ),
+    )
     objective: str | None = Field(
         None,
-        description="For --algo ppo: the objective to train on, or 'env' for the env's reward.",
+        description=(
+            "--algo ppo only: the objective to train on, or 'env' (the default there) for "
+            "the env's own reward."
+        ),
     )
     weights: WeightMode = Field(
         "marginal",
         description=(
-            "How IORM rows are chosen: marginal (AOLS, the paper's method), corner (CCS corner "
-            "weights in turn, no optimistic bound) or fixed (W stays the identity)."
+            "How IORM rows are chosen: marginal (AOLS, the paper's method); corner (CCS "
+            "corner weights in turn, no optimistic bound) and fixed (W stays the identity) "
+            "are the paper's ablations."
         ),
     )
-    steps: int = Field(1_000_000, gt=0, description="Total environment steps.")
-    num_envs: int = Field(8, gt=0, description="Environment copies stepped together.")
+    steps: int = Field(1_000_000, gt=0, description="Total environment steps: the budget.")
+    num_envs: int = Field(
+        8, gt=0, description="Environment copies stepped together (more cores: more copies)."
+    )
     num_steps: int = Field(
         512, gt=0, description="Steps per copy per PPO iteration (the paper's: 2048)."
     )
@@ -106,15 +139,17 @@ class TrainConfig(BaseModel):
     prefer: str = Field(
         "env",
         description=(
-            "Preference that picks the reported policy among the CCS members: 'env' (the env's "
-            "own scalar reward), an objective name, or comma-separated weights on raw values."
+            "Your preference, which picks the reported policy among the CCS members (and "
+            "the warm start and refinement train under): 'env' (the env's own scalar "
+            "reward), an objective name, or comma-separated weights on raw values."
         ),
     )
     select_by: Literal["eval", "training"] = Field(
         "eval",
         description=(
             "Rank the CCS members for --prefer by deterministic replays on held-out seeds "
-            "(eval) or by the returns measured during training (training)."
+            "(eval) or, cheaper where replays are slow (pixels), by the returns measured "
+            "during training (training)."
         ),
     )
     select_episodes: int = Field(
@@ -122,31 +157,29 @@ class TrainConfig(BaseModel):
         ge=1,
         description=(
             "Deterministic replays per CCS member (and the refined policy) that rank them "
-            "for --prefer: for the reported policy, and for the member the refinement "
-            "starts from. 10: with 5, a refined walker that fell in some replays lost to a "
-            "member (docs/REPRODUCTION.md)."
+            "for --prefer; fewer is faster and noisier (with 5, a refined walker that fell "
+            "in some replays lost to a member: docs/REPRODUCTION.md)."
         ),
     )
     value_by: Literal["training", "eval"] = Field(
         "eval",
         description=(
             "PPO_CCS: the value a segment hands to AOLS (and S keeps): the mean return of "
-            "deterministic replays of the policy as the segment ends (eval: value_episodes "
-            "episodes on seeds from 20000, what `v2f eval` would measure), or of the "
-            "training episodes that ended in its last iteration (training, the paper's)."
+            "value_episodes deterministic replays as the segment ends (eval, what `v2f "
+            "eval` would measure) or of the training episodes that ended in its last "
+            "iteration (training: the paper's, and no replays to pay for)."
         ),
     )
     value_episodes: int = Field(
-        5, ge=1, description="Replays per segment end when value_by = eval."
+        5, ge=1, description="Replays per segment end with value_by = eval; more: less noise."
     )
     initial_member: bool = Field(
         True,
         description=(
-            "PPO_CCS with value_by = eval: offer S the untrained policy, valued by its "
-            "replays before training starts (snapshot 'init'). Its mean actions are near "
-            "zero, so on the locomotion tasks it stands still at almost no control cost, a "
-            "trade-off the phases' few iterations from a runner do not reach; with reuse "
-            "best the phases start from it wherever it is the best member."
+            "PPO_CCS with value_by = eval: offer S the untrained policy (snapshot 'init'), "
+            "valued by its replays, so that S holds a policy that stands still at almost no "
+            "control cost. Default: true where it applies, false otherwise (PPO, value_by "
+            "= training); false leaves it out."
         ),
     )
     warm_members: int = Field(
@@ -154,41 +187,35 @@ class TrainConfig(BaseModel):
         ge=0,
         description=(
             "PPO_CCS with value_by = eval and a warm start: offer S the warm start's "
-            "policy this many times before its end, evenly spaced, each valued by its "
-            "replays like a segment's end (snapshots warm1, warm2, ...). Part-way, a "
-            "runner is slower and cheaper, a trade-off between the stander and the "
-            "runner that the phases' few iterations do not reach. They explore no "
-            "weight: only candidates for S, no evidence for the bound. 0 leaves them out "
-            "(and is the value without replayed values or a warm start)."
+            "policy this many times part-way (snapshots warm1, ...), once the phases have "
+            "ended: slower, cheaper trade-offs the phases do not reach. Default: 3 where "
+            "it applies, 0 otherwise (PPO, value_by = training, warm_share = 0); 0 leaves "
+            "them out."
         ),
     )
-    warm_members_join: Literal["after_phases", "at_once"] = Field(
-        "after_phases",
-        description=(
-            "When warm_members' policies join S: after_phases (measured as the warm start "
-            "goes on, offered to S once the phases have ended, so the phases and the "
-            "refinement train as without them) or at_once (offered as measured, so a phase "
-            "may start from one: more members, a lower selected return where measured)."
-        ),
+    hidden: list[int] = Field(
+        [64, 64], description="Hidden layer widths of actor and critics; wider for harder tasks."
     )
-    hidden: list[int] = Field([64, 64], description="Hidden layer widths of actor and critics.")
     log_std_init: float = Field(
         -1.0,
         description=(
-            "Initial log standard deviation of the Gaussian actor, every action dimension: "
-            "-1 (std 0.37), where the noise of std 1 (0, CleanRL's and the paper-setup "
-            "config's) costs Ant more control per step than it survives."
+            "Initial log standard deviation of the Gaussian actor: -1 (std 0.37); 0 (std "
+            "1, CleanRL's and the paper-setup config's) explores more but costs Ant more "
+            "control per step than it survives."
         ),
     )
     critic: Literal["heads", "separate"] = Field(
-        "heads", description="One critic trunk with I heads, or I separate critic networks."
+        "heads",
+        description=(
+            "One critic trunk with a head per objective, or a separate critic each (no "
+            "shared features, more parameters)."
+        ),
     )
     obs: Literal["state", "pixels"] = Field(
         "state",
         description=(
             "What the policy sees: the simulator's state vector, or 84x84 RGB frames from the "
-            "MuJoCo tracking camera with the paper's CNN (Table II; slow on a CPU, see the "
-            "README)."
+            "MuJoCo tracking camera with the paper's CNN (Table II; slow on a CPU)."
         ),
     )
     frame_stack: int = Field(
@@ -213,68 +240,37 @@ class TrainConfig(BaseModel):
     device: Literal["auto", "cpu", "cuda"] = Field(
         "auto",
         description=(
-            "Where the networks run (rollout inference and the update): auto takes CUDA "
-            "when torch sees it, else the CPU; a run records the device it used."
+            "Where the networks run: auto takes CUDA when torch sees it, else the CPU; cpu "
+            "where a small GPU is slower. A run records the device it used."
         ),
     )
     ppo: PPOConfig = Field(default_factory=PPOConfig)
     phase_order: list[str] | None = Field(
-        None, description="Order of the objective phases (names); default: the preset's order."
+        None,
+        description=(
+            "Order of the objective phases (names); default: the preset's, which puts the "
+            "task's own objective last."
+        ),
     )
     phase_shares: list[float] | None = Field(
-        None, description="Share of the budget per phase; default: equal shares."
+        None,
+        description="Share of the phases' budget per phase, to favour some; default: equal.",
     )
     segments_per_phase: int = Field(
         5,
         gt=0,
-        description="Weights each phase explores (a segment is a run of PPO iterations).",
-    )
-    phase_rounds: int = Field(
-        1,
-        gt=0,
         description=(
-            "Passes through the phase order; each pass takes its share of every phase's "
-            "segments, so a region is visited again after the others found their members "
-            "(1: each phase once, as in the paper)."
-        ),
-    )
-    close_segments: int = Field(
-        0,
-        ge=0,
-        description=(
-            "PPO_CCS: one-iteration segments once the phases have ended, each at AOLS's "
-            "marginal weight over the whole simplex rather than inside a phase's region, "
-            "from the member of S best there (reuse best); their iterations come out of "
-            "close_from's share. A later phase's members can open the bound at a weight an "
-            "earlier phase trained under or never reached (between the stander and the "
-            "walkers), and no phase goes back there."
-        ),
-    )
-    close_from: Literal["refinement", "phases", "warm_start"] = Field(
-        "refinement",
-        description=(
-            "Where close_segments' iterations come from: refinement (its share, the "
-            "phases' without a refinement; it keeps one), phases (each phase keeps one) "
-            "or warm_start (warm_share's, the phases' without a warm start; it keeps one)."
+            "Weights each phase explores (a segment is a run of PPO iterations); more: more "
+            "weights, fewer iterations each."
         ),
     )
     reuse: Reuse = Field(
         "best",
         description=(
-            "Which policy a PPO_CCS segment starts from: last (the paper's one actor carries "
-            "over) or best (the member of S with the highest w.V for the segment's weight w: "
-            "its actor, critics and observation statistics, with a fresh optimiser; OLS with "
-            "policy reuse)."
-        ),
-    )
-    reuse_optimizer: Literal["fresh", "member"] = Field(
-        "fresh",
-        description=(
-            "PPO_CCS with reuse best: the Adam state a segment starts with when it switches "
-            "to a stored member: fresh (a new optimiser) or member (the state the member was "
-            "saved with, its moments estimated along its own updates, so that its training "
-            "goes on as if it had not stopped; snapshots then carry it). The refinement and "
-            "the phases switch alike."
+            "Which policy a PPO_CCS segment starts from: best (the member of S with the "
+            "highest w.V for the segment's weight: its actor, critics and observation "
+            "statistics, with a fresh optimiser; OLS with policy reuse) or last (the "
+            "paper's one actor carries over)."
         ),
     )
     refine_share: float = Field(
@@ -282,11 +278,10 @@ class TrainConfig(BaseModel):
         ge=0,
         lt=1,
         description=(
-            "PPO_CCS: share of the budget kept for a last segment that trains the selected "
-            "CCS member (chosen as select_by says) under the --prefer weight. The result is "
-            "the final policy, reported beside the CCS (not added to it), and selected when "
-            "it scores higher on the same replays; 0 turns the refinement off, as the paper "
-            "has it. PPO runs take 0."
+            "PPO_CCS: share of the budget for a last segment that trains the best CCS member "
+            "under the --prefer weight; the result is reported beside the CCS and selected "
+            "when it scores higher. 0 (the paper's) turns it off. Default: 0.3, and 0 for "
+            "PPO (which refuses more)."
         ),
     )
     warm_share: float = Field(
@@ -294,88 +289,92 @@ class TrainConfig(BaseModel):
         ge=0,
         lt=1,
         description=(
-            "PPO_CCS: share of the budget for a first segment that trains under the "
-            "--prefer weight, before the phases. Its value enters S like any segment's (OLS "
-            "seeded with the user's preference), so with reuse best the phases start from "
-            "it wherever it is the best member; 0 starts with the first phase, as the paper "
-            "does. PPO runs take 0."
+            "PPO_CCS: share of the budget for a first segment under the --prefer weight, "
+            "before the phases; its value enters S, and the phases start from it where it "
+            "is best. 0 (the paper's) starts with the first phase. Default: 0.65, and 0 "
+            "for PPO (which refuses more)."
         ),
     )
     aols_epsilon: float = Field(
-        1e-3, ge=0, description="AOLS improvement threshold, in normalised objective units."
+        1e-3,
+        ge=0,
+        description=(
+            "AOLS improvement threshold, in normalised objective units: larger stops a "
+            "phase exploring sooner."
+        ),
     )
     objective_scales: list[float] | None = Field(
         None,
         description=(
-            "Per-objective scale the weights act on (raw reward / scale). Default: estimated "
-            "from the first rollout (std of the discounted return per objective), then frozen."
+            "Per-objective scale the weights act on (raw reward / scale), to fix them "
+            "across runs. Default: estimated from the first rollout (std of the discounted "
+            "return per objective), then frozen."
         ),
     )
-    obs_norm: bool = Field(True, description="Normalise observations with running statistics.")
-    checkpoint_every: int = Field(5, gt=0, description="Write checkpoints/last.pt every N iters.")
+    obs_norm: bool = Field(
+        True,
+        description="Normalise observations with running statistics; off where they are scaled.",
+    )
+    checkpoint_every: int = Field(
+        5,
+        gt=0,
+        description="Write checkpoints/last.pt every N iterations: how much a crash can lose.",
+    )
     torch_threads: int = Field(
         1,
         gt=0,
         description=(
-            "torch intra-op threads for the PPO update (the rollout's inference always uses "
-            "one, leaving the other cores to the env workers)."
+            "torch intra-op threads for the PPO update, for machines with cores to spare "
+            "(the rollout's inference always uses one, leaving the others to the env "
+            "workers)."
         ),
     )
     engine: Literal["auto", "sync", "envpool", "envpool-async"] = Field(
         "auto",
         description=(
-            "How copies are stepped: sync (one process), envpool (EnvPool's threads), "
-            "envpool-async (half step while the actor acts). auto: envpool-async where it "
-            "can (envpool for 1 copy), else sync. A run records its engine."
+            "How copies are stepped, for speed only: sync (one process), envpool "
+            "(EnvPool's threads), envpool-async (half step while the actor acts); auto "
+            "takes envpool-async where it can (envpool for 1 copy), else sync."
         ),
     )
     engine_workers: int = Field(
-        2, gt=0, description="EnvPool threads (envpool engine); at most num_envs are used."
+        2,
+        gt=0,
+        description="EnvPool threads, up to the cores you have; at most num_envs are used.",
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _method_defaults(cls, data: Any) -> Any:
+        """Fill in the method-dependent defaults the settings leave out (see
+        :func:`method_defaults`); what the settings give is kept as given."""
+        if isinstance(data, dict):
+            return method_defaults(data) | data
+        return data
+
     @model_validator(mode="after")
-    def _check_algo(self) -> TrainConfig:
-        if self.algo == "ppo" and self.objective is None:
-            self.objective = "env"
+    def _refuse_contradictions(self) -> TrainConfig:
+        """A combination that cannot run is refused; nothing given is changed."""
         if self.algo == "ppo-ccs" and self.objective is not None:
             raise ValueError("--objective is for --algo ppo; ppo-ccs trains every objective")
+        if self.algo == "ppo" and self.objective is None:
+            raise ValueError("--algo ppo trains one objective: name it, or 'env'")
         pixel_settings = self.frame_stack != 1 or self.pixel_hidden
         if self.obs == "state" and (pixel_settings or self.pixel_activation != "relu"):
             raise ValueError("frame_stack and the pixel_ settings are for --obs pixels")
-        if self.algo == "ppo":
-            given = [
-                key
-                for key in ("refine_share", "warm_share")
-                if key in self.model_fields_set and getattr(self, key) > 0
-            ]
-            if given:
-                raise ValueError(
-                    "refine_share and warm_share are for --algo ppo-ccs; ppo trains one "
-                    "weight already"
-                )
-            self.warm_share = self.refine_share = 0.0  # the defaults are PPO_CCS's
-        if self.initial_member and (self.algo != "ppo-ccs" or self.value_by != "eval"):
-            # S's values must all be measured one way, and only replays measure a
-            # policy before it has trained
-            if "initial_member" in self.model_fields_set:
-                raise ValueError("initial_member is for --algo ppo-ccs with value_by = eval")
-            self.initial_member = False  # the default is for PPO_CCS's replayed values
-        if self.warm_members and (
-            self.algo != "ppo-ccs" or self.value_by != "eval" or self.warm_share == 0
-        ):
-            # only replays value a policy part-way, and only a warm start has one
-            if "warm_members" in self.model_fields_set:
-                raise ValueError(
-                    "warm_members is for --algo ppo-ccs with value_by = eval and warm_share > 0"
-                )
-            self.warm_members = 0  # the default is for PPO_CCS's replayed warm start
-        if self.close_segments and (self.algo != "ppo-ccs" or self.weights == "fixed"):
-            # only AOLS proposes a weight to close on
-            if "close_segments" in self.model_fields_set:
-                raise ValueError(
-                    "close_segments is for --algo ppo-ccs with --weights marginal or corner"
-                )
-            self.close_segments = 0
+        if self.algo == "ppo" and (self.refine_share > 0 or self.warm_share > 0):
+            raise ValueError(
+                "refine_share and warm_share are for --algo ppo-ccs; ppo trains one weight already"
+            )
+        # S's values must all be measured one way, and only replays measure a policy
+        # before it has trained, or part-way through the warm start
+        replayed = self.algo == "ppo-ccs" and self.value_by == "eval"
+        if self.initial_member and not replayed:
+            raise ValueError("initial_member is for --algo ppo-ccs with value_by = eval")
+        if self.warm_members and not (replayed and self.warm_share > 0):
+            raise ValueError(
+                "warm_members is for --algo ppo-ccs with value_by = eval and warm_share > 0"
+            )
         if self.refine_share + self.warm_share >= 1:
             raise ValueError("refine_share and warm_share must leave the phases some budget")
         return self
@@ -387,6 +386,25 @@ class TrainConfig(BaseModel):
     @property
     def iterations(self) -> int:
         return max(1, -(-self.steps // self.batch_size))
+
+
+def method_defaults(given: dict[str, Any]) -> dict[str, Any]:
+    """The defaults of the settings that apply to some methods only, for the settings
+    ``given``: PPO trains on the env's reward, with no warm start or refinement; S's
+    untrained and part-way members need replayed values (value_by = eval), and the
+    part-way ones a warm start. Elsewhere the field defaults (PPO_CCS's) hold."""
+    out: dict[str, Any] = {}
+
+    def setting(name: str) -> Any:  # as the run will have it
+        return given.get(name, out.get(name, TrainConfig.model_fields[name].default))
+
+    if setting("algo") == "ppo":
+        out |= {"objective": "env", "warm_share": 0.0, "refine_share": 0.0}
+    if setting("algo") != "ppo-ccs" or setting("value_by") != "eval":
+        out |= {"initial_member": False, "warm_members": 0}
+    if setting("warm_share") == 0:
+        out["warm_members"] = 0
+    return out
 
 
 def shipped_configs() -> dict[str, Path]:
@@ -425,6 +443,8 @@ def build_config(values: dict) -> TrainConfig:
         where = ".".join(str(p) for p in e["loc"]) or "config"
         if e["type"] == "extra_forbidden":
             raise UserError(unknown_setting_message(e["loc"])) from None
+        if not e["loc"] and e["type"] == "value_error":  # settings that contradict
+            raise UserError(f"contradictory settings: {e['ctx']['error']}") from None
         raise UserError(f"bad setting '{where}': {e['msg']}") from None
 
 
@@ -527,13 +547,12 @@ def _comment(text: str) -> list[str]:
     )
 
 
-def _field_lines(name: str, field, value: Any) -> list[str]:
+def _field_lines(name: str, field, value: Any, default: Any) -> list[str]:
     """Description (and choices) as a comment, then ``name = value  # default: ...``."""
     about = field.description or ""
     if get_origin(field.annotation) is Literal:
         about += " One of: " + ", ".join(toml_value(c) for c in get_args(field.annotation)) + "."
     lines = _comment(about.strip())
-    default = field.get_default(call_default_factory=True)
     if value is None and default is None:
         lines.append(f"# {name} =   (default: not set; TOML has no None, so leave it out)")
     elif value is None:
@@ -556,19 +575,24 @@ def config_toml(cfg: TrainConfig) -> str:
     out = [
         "# v2f train settings (every field of v2f_cli/config.py: TrainConfig, [ppo]: PPOConfig).",
         "# Use it with: v2f train ENV --config FILE. Options given on the command line win,",
-        "# ENV too (it replaces `env` below).",
+        "# ENV too (it replaces `env` below). A setting's default is its method's (see its",
+        "# description).",
     ]
+    # the defaults of this method (and value_by and warm_share), as the config resolves them
+    method = method_defaults({k: getattr(cfg, k) for k in ("algo", "value_by", "warm_share")})
     tables = []
     for name, field in type(cfg).model_fields.items():
         value = getattr(cfg, name)
         if isinstance(value, BaseModel):
             tables.append((name, field, value))
             continue
-        out += ["", *_field_lines(name, field, value)]
+        default = method.get(name, field.get_default(call_default_factory=True))
+        out += ["", *_field_lines(name, field, value, default)]
     for name, field, model in tables:
         out += ["", f"[{name}]"]
         if field.description:
             out += _comment(field.description)
         for sub_name, sub_field in type(model).model_fields.items():
-            out += ["", *_field_lines(sub_name, sub_field, getattr(model, sub_name))]
+            default = sub_field.get_default(call_default_factory=True)
+            out += ["", *_field_lines(sub_name, sub_field, getattr(model, sub_name), default)]
     return "\n".join(out) + "\n"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from typing import Annotated
 
 import typer
@@ -90,8 +89,6 @@ def compare(
         values = [done[p].result.mean for p in offered]
         evals.append(ct.RunEval(record, done[policy].result, str(done[policy].path), values))
     data = ct.compare_data(evals, get_preset(picked[0][1].env))
-    for note in ct.pooling_notes(data):  # on stderr: the formats on stdout stay parseable
-        print(note, file=sys.stderr)
     if output_format is CompareFormat.table:
         stdout_console().print(ct.compare_table(data))
     elif output_format is CompareFormat.json:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from v2f_cli.config import TrainConfig
+from v2f_cli.config import TrainConfig, build_config
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
@@ -57,26 +57,22 @@ class PPOCCS:
     LABELS = {"marginal": "PPO_CCS", "corner": "PPO_CCS (corner)", "fixed": "PPO_CCS (fixed W)"}
 
     def label(self, cfg: TrainConfig, preset: EnvPreset) -> str:
+        """The method, then each of its settings that differs from today's default (the
+        method-dependent defaults resolved as the config resolves them)."""
         label = self.LABELS[cfg.weights]
-        if cfg.reuse == "last":  # the paper's one actor: a column of its own in comparisons
-            label += " (reuse last)"
-        if cfg.reuse_optimizer != REUSE_OPTIMIZER_DEFAULT:
-            label += f" (reuse {cfg.reuse_optimizer} Adam)"
-        if cfg.value_by != VALUE_BY_DEFAULT:  # S holds values measured another way
+        if cfg.reuse != DEFAULTS.reuse:  # the paper's one actor: a column of its own
+            label += f" (reuse {cfg.reuse})"
+        if cfg.value_by != DEFAULTS.value_by:  # S holds values measured another way
             label += f" (value {cfg.value_by})"
-        elif cfg.initial_member != INITIAL_MEMBER_DEFAULT:  # with replayed values only
+        resolved = build_config(cfg.model_dump(exclude={"initial_member", "warm_members"}))
+        if cfg.initial_member != resolved.initial_member:  # with replayed values only
             label += " (init in S)" if cfg.initial_member else " (no init)"
-        if cfg.value_by == "eval" and cfg.warm_share > 0:  # where they can be
-            label += warm_members_label(cfg)
-        if cfg.phase_rounds > 1:
-            label += f" (rounds {cfg.phase_rounds})"
-        if cfg.close_segments:  # off by default
-            label += f" (close {cfg.close_segments})"
-            if cfg.close_from != CLOSE_FROM_DEFAULT:
-                label += f" (close from the {cfg.close_from.replace('_', ' ')})"
-        if cfg.warm_share != WARM_DEFAULT:  # the paper starts with the phases: "no warm"
+        if cfg.warm_members != resolved.warm_members:  # with a replayed warm start only
+            count = cfg.warm_members
+            label += f" (warm members {count})" if count else " (no warm members)"
+        if cfg.warm_share != DEFAULTS.warm_share:  # the paper starts with the phases
             label += f" (warm {cfg.warm_share:g})" if cfg.warm_share > 0 else " (no warm)"
-        if cfg.refine_share != REFINE_DEFAULT:  # the paper refines nothing: "no refine"
+        if cfg.refine_share != DEFAULTS.refine_share:  # the paper refines nothing
             label += f" (refine {cfg.refine_share:g})" if cfg.refine_share > 0 else " (no refine)"
         return label
 
@@ -101,10 +97,7 @@ class PPOCCS:
             shares,
             cfg.segments_per_phase,
             cfg.refine_share,
-            cfg.phase_rounds,
             cfg.warm_share,
-            cfg.close_segments,
-            cfg.close_from,
         )
         return AolsSchedule(
             segments,
@@ -116,23 +109,8 @@ class PPOCCS:
         )
 
 
-def warm_members_label(cfg: TrainConfig) -> str:
-    """What a label says of ``warm_members``: nothing at the defaults."""
-    if cfg.warm_members == 0:
-        return " (no warm members)" if WARM_MEMBERS_DEFAULT else ""
-    count = "" if cfg.warm_members == WARM_MEMBERS_DEFAULT else f" {cfg.warm_members}"
-    join = " at once" if cfg.warm_members_join == "at_once" else ""
-    return f" (warm members{count}{join})" if count or join else ""
-
-
-#: The defaults a PPO_CCS label leaves unsaid.
-WARM_DEFAULT = TrainConfig.model_fields["warm_share"].default
-REFINE_DEFAULT = TrainConfig.model_fields["refine_share"].default
-REUSE_OPTIMIZER_DEFAULT = TrainConfig.model_fields["reuse_optimizer"].default
-VALUE_BY_DEFAULT = TrainConfig.model_fields["value_by"].default
-INITIAL_MEMBER_DEFAULT = TrainConfig.model_fields["initial_member"].default
-WARM_MEMBERS_DEFAULT = TrainConfig.model_fields["warm_members"].default
-CLOSE_FROM_DEFAULT = TrainConfig.model_fields["close_from"].default
+#: PPO_CCS at today's defaults, which a label leaves unsaid.
+DEFAULTS = build_config({"algo": "ppo-ccs"})
 
 METHODS: dict[str, Method] = {"ppo": SingleObjectivePPO(), "ppo-ccs": PPOCCS()}
 

@@ -11,10 +11,10 @@ loop for every method; the method is the schedule:
 * :class:`AolsSchedule`, PPO_CCS: one phase per objective, each a run of
   ``segments_per_phase`` segments; AOLS sets row i of the IORM W inside R_i at
   each segment start and adds the measured vector to S at its end. Once the
-  phases have ended AOLS looks at the whole simplex: ``close_segments`` train at
-  its marginal weight there, and the run's final Delta_r bounds all of it. With
-  ``refine_share`` a last segment trains the selected member under the user's
-  preference (:func:`refine_weight`), outside AOLS.
+  phases have ended AOLS looks at the whole simplex, so the run's final Delta_r
+  bounds all of it. With ``warm_share`` a first segment trains under the user's
+  preference before the phases, and with ``refine_share`` a last one trains the
+  selected member under it (:func:`refine_weight`), outside AOLS.
 
 A schedule's state (``state_dict``/``load_state_dict``) is JSON-able and part
 of the trainer's checkpoint.
@@ -23,7 +23,7 @@ of the trainer's checkpoint.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -62,31 +62,23 @@ TIE_TOL = 1e-9
 V_MAX_MARGIN = 0.25
 
 
+#: What a segment is for: ``warm``, the warm start (``warm_share``): the first segment,
+#: under the --prefer weight, its value offered to S like a phase segment's; ``phase``,
+#: a segment of an objective's phase (or single-objective PPO's one segment);
+#: ``refine``, the preference refinement (``refine_share``): the selected member trained
+#: under the --prefer weight, its result the final policy, never a member of S.
+SegmentKind = Literal["warm", "phase", "refine"]
+
+
 @dataclass(frozen=True)
 class Segment:
-    phase: int  # position in the phase order
-    objective: int  # the objective whose region this phase trains in
+    kind: SegmentKind
+    phase: int  # its phase's number: 0 for a warm start, then the objectives' in order
     index: int  # global segment number, 0-based
     iterations: int
-    #: The preference refinement (``refine_share``): the selected member trained under
-    #: the --prefer weight; its result is the final policy, never a member of S.
-    refine: bool = False
-    #: The warm start (``warm_share``): the first segment, under the --prefer weight;
-    #: its value is offered to S like a phase segment's.
-    warm: bool = False
-    #: A closing segment (``close_segments``): after the phases, at AOLS's marginal
-    #: weight over the whole simplex.
-    close: bool = False
-
-    @property
-    def after_phases(self) -> bool:
-        """A closing or refinement segment: the phases have ended when it starts."""
-        return self.close or self.refine
-
-    @property
-    def sets_iorm_row(self) -> bool:
-        """A phase's segment: it trains under row ``objective`` of W."""
-        return self.objective >= 0
+    #: The objective whose IORM row a phase segment sets (its region R_i); None where a
+    #: segment sets no row.
+    objective: int | None = None
 
 
 @dataclass(frozen=True)
@@ -182,62 +174,26 @@ def plan_segments(
     shares: list[float],
     segments_per_phase: int,
     refine_share: float = 0.0,
-    rounds: int = 1,
     warm_share: float = 0.0,
-    close_segments: int = 0,
-    close_from: str = "refinement",
 ) -> list[Segment]:
-    """The warm-start segment (``warm_share`` of the iterations), the phases' segments,
-    the closing segments, then the refinement segment (``refine_share``). Each share is
-    rounded and gives at least one iteration when positive; the phases keep at least one.
-    The ``close_segments`` are one iteration each, taken from the refinement (the phases
-    without one), which keeps at least one; with ``close_from = "warm_start"`` likewise
-    from the warm start; or with ``close_from = "phases"`` from the phases, which keep
-    one each: fewer where they have too few.
-
-    With ``rounds`` > 1 each objective's segments are dealt over that many passes
-    through ``order`` (its first segments in the first pass, and so on), so a region
-    is visited again once the other phases have added their members: a corner weight
-    that only appears then (between a stander found early and a runner found late)
-    can still be trained. The segments and their lengths are those of one round;
-    only their order changes. ``Segment.phase`` is round * len(order) + position, plus
-    one after a warm start (phase 0).
+    """The warm-start segment (``warm_share`` of the iterations), the phases' segments in
+    ``order``, then the refinement segment (``refine_share``). Each share is rounded and
+    gives at least one iteration when positive; the phases keep at least one.
+    ``Segment.phase`` is the position in ``order``, plus one after a warm start (phase 0).
     """
     warm = _share_iterations(total_iterations, warm_share, keep=1)
     refine = _share_iterations(total_iterations, refine_share, keep=1 + warm)
     phases = total_iterations - warm - refine
-    # The donor keeps one iteration, or one per phase when the phases give; the
-    # refinement or the warm start, where there is none, leaves it to the phases.
-    donor = {"refinement": "refine", "warm_start": "warm"}.get(close_from, "phases")
-    if donor == "refine" and not refine or donor == "warm" and not warm:
-        donor = "phases"
-    budget = {"warm": warm, "phases": phases, "refine": refine}
-    keep = len(order) if close_from == "phases" else 1
-    close = min(close_segments, max(budget[donor] - keep, 0))
-    budget[donor] -= close
-    warm, phases, refine = budget["warm"], budget["phases"], budget["refine"]
     first = 1 if warm else 0
     segments: list[Segment] = []
     if warm:
-        segments.append(Segment(0, -1, 0, warm, warm=True))
-    # Each phase's segments, cut into ``rounds`` consecutive runs (fewer when it has
-    # fewer segments than rounds: it then sits out the last passes).
-    visits = []
-    for iters in phase_iterations(phases, shares):
-        lengths = split_evenly(iters, segments_per_phase)
-        ends = np.cumsum([0, *split_evenly(len(lengths), rounds)])
-        visits.append([lengths[a:b] for a, b in zip(ends[:-1], ends[1:], strict=True)])
-    for r in range(rounds):
-        for k, (objective, runs) in enumerate(zip(order, visits, strict=True)):
-            for n in runs[r] if r < len(runs) else []:
-                phase = first + r * len(order) + k
-                segments.append(Segment(phase, objective, len(segments), n))
-    after = first + rounds * len(order)
-    for _ in range(close):
-        segments.append(Segment(after, -1, len(segments), 1, close=True))
+        segments.append(Segment("warm", 0, 0, warm))
+    counts = phase_iterations(phases, shares)
+    for k, (objective, iters) in enumerate(zip(order, counts, strict=True)):
+        for n in split_evenly(iters, segments_per_phase):
+            segments.append(Segment("phase", first + k, len(segments), n, objective))
     if refine:
-        phase = after + (1 if close else 0)
-        segments.append(Segment(phase, -1, len(segments), refine, refine=True))
+        segments.append(Segment("refine", first + len(order), len(segments), refine))
     return segments
 
 
@@ -267,7 +223,7 @@ class FixedWeight:
     """Single-objective PPO: the whole budget is one segment under one weight."""
 
     def __init__(self, iterations: int, objective: int | None, label: str):
-        self.segments = [Segment(0, 0, 0, iterations)]
+        self.segments = [Segment("phase", 0, 0, iterations)]  # no IORM to set a row of
         self.objective = objective  # None: the env's own scalar reward
         self.label = label
 
@@ -345,22 +301,18 @@ class AolsSchedule:
         self.W = np.eye(self.n)
 
     def describe(self, seg: Segment) -> str:
-        if seg.refine:
-            return "refine"
-        if seg.close:
-            return "close"
-        return "prefer" if seg.warm else self.names[seg.objective]
+        if seg.objective is None:
+            return "prefer" if seg.kind == "warm" else seg.kind
+        return self.names[seg.objective]
 
     def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
         """Row W[i] for phase i's objective: AOLS inside R_i (first e_i, then the
         marginal weight; a converged phase keeps its last weight). The warm-start and
         refinement segments train under the preference instead, and leave W as it is."""
-        if seg.refine or seg.warm:
+        if seg.objective is None:  # the warm start or the refinement
             if self.preference is None:
                 raise ValueError("a warm-start or refinement segment needs the preference")
             return refine_weight(self.preference, scales)
-        if seg.close:
-            return self.closing_weight()
         i = seg.objective
         if self.mode == "fixed":
             return self.W[i].copy()
@@ -369,18 +321,6 @@ class AolsSchedule:
         if w is not None:
             self.W[i] = w
         return self.W[i].copy()
-
-    def closing_weight(self) -> np.ndarray:
-        """A closing segment's weight: AOLS's next over the whole simplex (the marginal
-        weight, or in corner mode the corner explored least recently); once AOLS has
-        converged (S is not empty then), the marginal weight all the same (its
-        improvement is epsilon)."""
-        self.end_phases()
-        w = self.aols.next_weight()
-        if w is None:
-            w = self.aols.marginal_weight
-            assert w is not None, "AOLS converges only with members in S"
-        return w
 
     def end_phases(self) -> None:
         """AOLS over the whole simplex from now on: S is the partial CCS of all of it, so
@@ -411,7 +351,7 @@ class AolsSchedule:
     def end_segment(
         self, seg: Segment, weight: np.ndarray, raw: np.ndarray, value: np.ndarray
     ) -> SegmentResult | None:
-        if seg.refine:  # the refined policy is reported beside the CCS, not added to it
+        if seg.kind == "refine":  # the refined policy is reported beside the CCS, not in S
             return None
         snapshot = f"seg{seg.index:03d}"
         policy = CcsPolicy(snapshot=snapshot, raw=raw.tolist(), weight=weight.tolist())

@@ -48,23 +48,14 @@ class Policy:
 
 
 def save_snapshot(
-    path: Path,
-    model: Network,
-    obs_norm: Normalizer | None,
-    meta: dict,
-    network: dict,
-    optimizer: dict | None = None,
+    path: Path, model: Network, obs_norm: Normalizer | None, meta: dict, network: dict
 ) -> None:
     """The weights (on the CPU, wherever they trained), the observation normalisation
-    and ``network``, the spec :func:`~v2f_cli.learn.model_spec.build_network` rebuilds;
-    with ``optimizer``, the optimiser's state too (``reuse_optimizer = member``)."""
+    and ``network``, the spec :func:`~v2f_cli.learn.model_spec.build_network` rebuilds."""
     full = dict(meta)
     full["obs_norm"] = None if obs_norm is None else obs_norm.state_dict()
     full["network"] = network
-    tensors: dict = {"model": cpu_state(model)}
-    if optimizer is not None:
-        tensors["optimizer"] = optimizer
-    save_checkpoint(path, tensors, full)
+    save_checkpoint(path, {"model": cpu_state(model)}, full)
 
 
 def cpu_state(model: Network) -> dict:

@@ -153,12 +153,12 @@ class Trainer:
             self.collector.start(self.cfg.seed)
         for seg in self.segments[self.segment_index :]:
             if self.segment_iteration == 0:
-                if seg.after_phases:
+                if seg.kind == "refine":
                     self.end_phases(log)  # S, its bound and the waiting policies
                 self.weight = self.start_segment(seg)  # AOLS sets W[i] inside R_i
                 if self.iteration == 0 and self.cfg.initial_member:
                     self.offer_initial_policy()  # S starts with the untrained policy
-                if seg.refine:  # refine_share: the selected member, under --prefer
+                if seg.kind == "refine":  # refine_share: the selected member, under --prefer
                     self.continue_from(self.refine_start())
                 else:
                     self.continue_from(self.schedule.start_policy(self.weight))  # --reuse
@@ -179,7 +179,7 @@ class Trainer:
                 self.iteration += 1
                 elapsed = rollout_seconds + time.perf_counter() - t0
                 self.log_iteration(log, seg, rollout.episodes, stats, elapsed)
-                if seg.warm and self.segment_iteration in self.warm_points(seg):
+                if seg.kind == "warm" and self.segment_iteration in self.warm_points(seg):
                     self.offer_warm_policy(seg)  # S gets the warm start part-way
                 segment_done = self.segment_iteration == seg.iterations
                 if segment_done:
@@ -211,9 +211,8 @@ class Trainer:
 
     def continue_from(self, snapshot: str | None) -> None:
         """Policy reuse: go on from a stored CCS member (its actor, critics and observation
-        statistics) instead of the policy as it is. The optimiser starts afresh (the
-        moments in it were estimated along another policy's updates), or, with
-        ``reuse_optimizer = member``, from the state the member was saved with."""
+        statistics) instead of the policy as it is. The optimiser starts afresh: the
+        moments in it were estimated along another policy's updates."""
         if snapshot is None or snapshot == self.policy_source:
             return  # nothing to switch to, or the model is that member already
         tensors, meta = load_checkpoint(self.folder.policies / f"{snapshot}.pt")
@@ -221,9 +220,6 @@ class Trainer:
         if self.obs_norm is not None:
             self.obs_norm.load_state_dict(meta["obs_norm"])
         self.optimizer = make_optimizer(self.model, self.cfg.ppo)
-        if self.cfg.reuse_optimizer == "member" and "optimizer" in tensors:
-            # onto the parameters' device (every snapshot of such a run carries it)
-            self.optimizer.load_state_dict(tensors["optimizer"])
         self.policy_source = snapshot
 
     def refine_start(self) -> str | None:
@@ -329,7 +325,7 @@ class Trainer:
             ),
         )
         W = self.schedule.iorm()
-        if W is not None and seg.sets_iorm_row:
+        if W is not None and seg.objective is not None:  # a phase's segment sets its row
             log.write(
                 rec.TOPIC_IORM,
                 rec.IormRecord(step=self.step, phase=seg.phase, row=seg.objective, W=W.tolist()),
@@ -345,7 +341,8 @@ class Trainer:
 
     def replays_values(self, seg: Segment) -> bool:
         """The segment's value for AOLS comes from replays (``value_by = "eval"``)."""
-        return self.cfg.value_by == "eval" and method_of(self.cfg.algo).has_ccs and not seg.refine
+        replays = self.cfg.value_by == "eval" and method_of(self.cfg.algo).has_ccs
+        return replays and seg.kind != "refine"
 
     def replayed_value(self) -> np.ndarray:
         """Mean raw returns of ``value_episodes`` deterministic replays of the policy as
@@ -369,21 +366,23 @@ class Trainer:
         cost objectives that no weight's few phase iterations would reach from a runner.
         It is measured after the first rollout, which fixes the scales its value is
         normalised by; that rollout has already moved the observation statistics, and
-        the snapshot keeps them, so it replays as measured."""
-        self.offer_policy(INITIAL_SNAPSHOT, trained=False)
+        the snapshot keeps them, so it replays as measured. It explores no weight."""
+        raw, value = self.measure_policy()
+        result = self.schedule.add_member(INITIAL_SNAPSHOT, raw, value, None)
+        if result is not None and result.snapshot is not None:
+            self.save_policy(INITIAL_SNAPSHOT, raw, value, "eval", trained=False)
+            self.policy_source = INITIAL_SNAPSHOT  # the model is that policy as it stands
 
     def warm_points(self, seg: Segment) -> list[int]:
         return warm_member_points(seg.iterations, self.cfg.warm_members)
 
     def offer_warm_policy(self, seg: Segment) -> None:
-        """``warm_members``: measure the warm start as it is, part-way, and offer it to S
-        now (``at_once``) or once the phases have ended (``after_phases``: saved now, so
-        the phases and the refinement train as without it). Its replays play a copy, so
-        the training goes on as if nothing had been measured."""
+        """``warm_members``: measure the warm start as it is, part-way, and save it, to be
+        offered to S once the phases have ended (so the phases and the refinement train as
+        without it; offered at once, a phase could start from it: measured, a lower
+        selected return). Its replays play a copy, so the training goes on as if nothing
+        had been measured."""
         name = warm_snapshot(self.warm_points(seg).index(self.segment_iteration) + 1)
-        if self.cfg.warm_members_join == "at_once":
-            self.offer_policy(name, trained=True)
-            return
         raw, value = self.measure_policy()
         self.save_policy(name, raw, value, "eval")
         self.waiting.append({"name": name, "raw": raw.tolist(), "weight": self.weight.tolist()})
@@ -432,16 +431,6 @@ class Trainer:
         """The policy as it is, by replays: raw values and normalised ones."""
         raw = self.replayed_value()
         return raw, raw / self.fixed_scales
-
-    def offer_policy(self, name: str, trained: bool) -> None:
-        """Value the policy as it is by replays and offer it to S without exploring a
-        weight; save its snapshot if it entered."""
-        raw, value = self.measure_policy()
-        weight = self.weight if trained else None
-        result = self.schedule.add_member(name, raw, value, weight)
-        if result is not None and result.snapshot is not None:
-            self.save_policy(name, raw, value, "eval", trained=trained)
-            self.policy_source = name  # the model is that policy as it stands
 
     def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
         training = self.measured_value()
@@ -495,14 +484,8 @@ class Trainer:
             "measured_by": measured_by,
             "hidden": list(self.network["hidden"]),
         }
-        keep_optimizer = self.cfg.reuse_optimizer == "member"
         save_snapshot(
-            self.folder.policies / f"{name}.pt",
-            self.model,
-            self.obs_norm,
-            meta,
-            self.network,
-            self.optimizer.state_dict() if keep_optimizer else None,
+            self.folder.policies / f"{name}.pt", self.model, self.obs_norm, meta, self.network
         )
         if name not in self.snapshots:
             self.snapshots.append(name)
@@ -527,7 +510,7 @@ class Trainer:
     # ---- the end: final policy and the selected one ----------------------------------
 
     def finish(self, log: RunLogWriter) -> TrainResult:
-        self.end_phases(log)  # without a refinement or closing segments, they end here
+        self.end_phases(log)  # without a refinement, they end here
         final_raw = self.measured_value()
         self.save_policy("final", final_raw, None)
         front = self.schedule.front()
@@ -557,7 +540,8 @@ class Trainer:
             return None
         member = CcsPolicy(snapshot="final", raw=raw.tolist(), weight=self.weight.tolist())
         (ranked,) = self.rank([member])
-        steps = sum(s.iterations for s in self.segments if s.refine) * self.cfg.batch_size
+        steps = sum(s.iterations for s in self.segments if s.kind == "refine")
+        steps *= self.cfg.batch_size
         return RefinedPolicy(**ranked.model_dump(), start=self.refined_from, steps=steps)
 
     def close(self) -> None:

@@ -135,10 +135,9 @@ class RunSummary(BaseModel):
 #: carried the one actor over (reuse = last); from before these settings they had no
 #: refinement and trained on the CPU; from before segment-end replays AOLS got the
 #: training returns; from before these settings they started at log std 0 with the
-#: first phase; from before reuse_optimizer a switching segment got a fresh Adam; and
-#: the selection replayed 5 episodes per member until its count was recorded; S held
-#: no policy from before a run's training (initial_member) or part-way through its
-#: warm start (warm_members) until those settings were recorded, and no closing segments.
+#: first phase; the selection replayed 5 episodes per member until its count was
+#: recorded; S held no policy from before a run's training (initial_member) or part-way
+#: through its warm start (warm_members) until those settings were recorded.
 SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "engine": "sync",
     "reuse": "last",
@@ -147,13 +146,9 @@ SETTINGS_BEFORE_RECORDED: dict[str, Any] = {
     "value_by": "training",
     "log_std_init": 0.0,
     "warm_share": 0.0,
-    "reuse_optimizer": "fresh",
     "select_episodes": 5,
     "initial_member": False,
     "warm_members": 0,
-    "warm_members_join": "at_once",
-    "close_segments": 0,
-    "close_from": "refinement",
 }
 
 

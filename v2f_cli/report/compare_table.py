@@ -15,12 +15,10 @@ from __future__ import annotations
 
 import csv
 import io
-import json
-from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import BaseModel, Field
+from pydantic import BaseModel
 from rich.markup import escape
 from rich.table import Table
 
@@ -228,41 +226,6 @@ class ComparisonColumn(BaseModel):
     mean: list[float]
     std: list[float]
     front: ColumnFront
-    mixed_settings: list[str] = Field(
-        default_factory=list,
-        description="Settings the column's runs were trained under that differ between "
-        "them (the seed apart), as 'key: value (n runs), ...'; empty when none do.",
-    )
-
-
-#: What a column pools over (the seed), and settings that change no trained number.
-POOLED_OVER = frozenset({"seed", "checkpoint_every"})
-
-
-def _flat_settings(record: RunRecord) -> dict[str, str]:
-    flat: dict[str, str] = {}
-    for key, value in record.settings.items():
-        items = value.items() if isinstance(value, dict) else [(None, value)]
-        for sub, v in items:
-            flat[key if sub is None else f"{key}.{sub}"] = json.dumps(v, sort_keys=True)
-    return flat
-
-
-def mixed_settings(records: list[RunRecord]) -> list[str]:
-    """The settings ``records`` differ in, the seed apart. A label names only what
-    differs from the defaults of its day, so runs trained before a default changed
-    share a label with runs after it: a column must say when it pools such runs."""
-    flats = [_flat_settings(r) for r in records]
-    keys = sorted(set().union(*flats) - POOLED_OVER)
-    out = []
-    for key in keys:
-        counts = Counter(f.get(key, "(unrecorded)") for f in flats)
-        if len(counts) > 1:
-            values = ", ".join(  # in the order of the column's runs
-                f"{v} ({n} run{'' if n == 1 else 's'})" for v, n in counts.items()
-            )
-            out.append(f"{key}: {values}")
-    return out
 
 
 class Comparison(BaseModel):
@@ -326,7 +289,6 @@ def compare_data(evals: list[RunEval], preset: EnvPreset) -> Comparison:
                 mean=[c[0] for c in cells],
                 std=[c[1] for c in cells],
                 front=column_front(group, scale),
-                mixed_settings=mixed_settings([g.record for g in group]),
             )
         )
     return Comparison(env=evals[0].record.env, rows=rows, columns=columns, front_scale=scale)
@@ -364,16 +326,6 @@ FRONT_CAPTION = (
 
 
 # ---------------------------------------------------------------- the formats
-
-
-def pooling_notes(data: Comparison) -> list[str]:
-    """One line per column whose runs were trained under different settings."""
-    return [
-        f"note: column '{c.label}' pools runs trained under different settings "
-        f"({'; '.join(c.mixed_settings)}); name run ids to compare them apart"
-        for c in data.columns
-        if c.mixed_settings
-    ]
 
 
 def compare_table(data: Comparison) -> Table:
