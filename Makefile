@@ -1,4 +1,5 @@
-# v2f: `make run` trains and explains on Ant; `make test` runs the test suite.
+# v2f: `make run` trains and explains on Ant; `make test` runs the fast tests (every
+# module, a few minutes); `make test-all` runs every test, the slow ones too (CI's).
 # Every target installs what it needs first, so a fresh clone works as is.
 PYTHON ?= python3
 VENV := .venv
@@ -8,7 +9,7 @@ STAMP := $(VENV)/.installed
 # constraining it keeps pip from resolving a multi-GB CUDA build.
 TORCH := torch==2.13.0
 
-.PHONY: install test lint bench run clean
+.PHONY: install test test-all lint bench run clean
 
 install: $(STAMP)
 
@@ -21,6 +22,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: install
+	$(BIN)/python -m pytest -m "not slow"
+
+test-all: install
 	$(BIN)/python -m pytest
 
 lint: install

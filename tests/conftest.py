@@ -1,9 +1,18 @@
-"""Shared fixtures: every test gets its own runs dir, so nothing touches ./runs."""
+"""Shared fixtures: every test gets its own runs dir, so nothing touches ./runs.
+
+``V2F_MODULE_REPORT=1 pytest -m "not slow"`` ends with the v2f_cli modules none of
+whose functions the selected tests ran in this process (see ``module_report.py``).
+"""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from outputs_runs import copy_runs
+
+if os.environ.get("V2F_MODULE_REPORT"):
+    pytest_plugins = ["module_report"]
 
 
 @pytest.fixture(autouse=True)

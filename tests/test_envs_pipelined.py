@@ -161,6 +161,7 @@ def test_one_copy_is_refused_in_one_line():
     assert resolve_engine("envpool-async", get_preset("ant"), num_envs=2) == "envpool-async"
 
 
+@pytest.mark.slow
 def test_a_pipelined_run_is_reproducible_and_records_its_engine(tmp_path):
     from learner_helpers import log_without_timing, train
 

@@ -174,6 +174,7 @@ def test_envpool_with_other_mujoco_bindings_is_refused_and_auto_avoids_it(monkey
         resolve_engine("envpool", get_preset("ant"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("engine", "recorded", "env_class"),
     [("auto", "envpool-async", "PipelinedEnvPool"), ("envpool", "envpool", "EnvPoolVectorEnv")],
@@ -200,6 +201,7 @@ def test_a_pooled_run_is_reproducible_and_resumes_to_the_end(tmp_path, engine, r
     assert steps == [d["step"] for topic, d in log_a if topic == "/train/update"]
 
 
+@pytest.mark.slow
 def test_a_record_without_an_engine_resumes_on_sync_not_auto(tmp_path):
     """Runs recorded before the engine setting existed were stepped by sync."""
     import json

@@ -95,6 +95,7 @@ def assert_complete(run: Path) -> dict:
     return record
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("pattern", "nth", "room", "what"),
     [
@@ -133,6 +134,7 @@ def test_a_full_disk_fails_the_run_in_one_line_and_resume_completes_it(
     assert_complete(run)
 
 
+@pytest.mark.slow
 def test_an_io_error_names_the_file_and_says_to_check_the_disk(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path)
@@ -148,6 +150,7 @@ def test_an_io_error_names_the_file_and_says_to_check_the_disk(tmp_path):
     assert leftovers(run) == [] and json.loads((run / "run.json").read_text())["status"] == "failed"
 
 
+@pytest.mark.slow
 def test_a_file_size_limit_fails_in_one_line_and_resume_completes(tmp_path):
     """EFBIG from RLIMIT_FSIZE, a real limit of the OS: Ant's checkpoint is ~190 kB."""
     import resource
@@ -173,6 +176,7 @@ def test_a_file_size_limit_fails_in_one_line_and_resume_completes(tmp_path):
     assert_complete(run)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes whatever the permissions say")
 def test_a_permission_taken_away_while_running_fails_in_one_line(tmp_path):
     runs = tmp_path / "runs"
@@ -198,6 +202,7 @@ def test_a_full_disk_at_the_first_write_says_so_in_one_line(tmp_path):
     one_failure_line(failed, "run.json")
 
 
+@pytest.mark.slow
 def test_a_full_disk_while_evaluating_keeps_the_cache_and_the_log_whole(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path)
@@ -218,6 +223,7 @@ def test_a_full_disk_while_evaluating_keeps_the_cache_and_the_log_whole(tmp_path
     assert again.returncode == 0, again.stderr
 
 
+@pytest.mark.slow
 def test_progress_is_in_run_json_while_training(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path, steps=200_000)
@@ -267,6 +273,7 @@ KILL_RUNS = {  # 16 iterations each; the sync engine, so resumes are exact
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env", list(KILL_RUNS))
 def test_killed_at_random_moments_and_resumed_it_ends_as_an_uninterrupted_run(tmp_path, env):
     """SIGKILL a little after random iterations (during the update, the checkpoint, the
@@ -292,6 +299,7 @@ def test_killed_at_random_moments_and_resumed_it_ends_as_an_uninterrupted_run(tm
     assert_same_training(cut, whole)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("nth", [5, 16], ids=["mid-run", "last-iteration"])
 def test_killed_just_after_a_checkpoint_the_resumed_log_misses_no_record(tmp_path, nth):
     """The checkpoint vouches for every record up to its step, so a kill right after it
@@ -311,6 +319,7 @@ def test_killed_just_after_a_checkpoint_the_resumed_log_misses_no_record(tmp_pat
     assert_same_training(cut, only_run(whole_runs))
 
 
+@pytest.mark.slow
 def test_four_concurrent_evaluations_lose_no_record(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path)
@@ -333,6 +342,7 @@ def test_four_concurrent_evaluations_lose_no_record(tmp_path):
     assert leftovers(run) == []
 
 
+@pytest.mark.slow
 def test_two_resumes_at_once_one_wins_the_other_refuses_in_one_line(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path, steps=200_000)
@@ -353,6 +363,7 @@ def test_two_resumes_at_once_one_wins_the_other_refuses_in_one_line(tmp_path):
     assert json.loads((run / "run.json").read_text())["status"] == "interrupted"
 
 
+@pytest.mark.slow
 def test_resume_removes_the_half_files_a_kill_left(tmp_path):
     runs = tmp_path / "runs"
     cfg = settings_file(tmp_path)
@@ -395,3 +406,36 @@ def test_the_log_is_on_disk_before_each_checkpoint_and_not_fsynced_between(tmp_p
     assert result.status == "interrupted"
     saves = [i for i, name in enumerate(synced) if name.startswith(".last.pt.")]
     assert len(saves) == 2 and all(synced[i - 1] == log for i in saves)
+
+
+def test_a_full_disk_in_this_process_fails_the_run_and_resume_completes_it(tmp_path, monkeypatch):
+    """The fast tier's full disk (the subprocess cases above are slow): the second
+    snapshot fails; the command says so in one line and exits 1, the run is marked
+    failed with no half file, and ``--resume`` finishes it."""
+    import builtins
+
+    from fault_inject import install
+    from learner_helpers import TINY
+    from typer.testing import CliRunner
+
+    from v2f_cli.cli import app
+
+    runs = tmp_path / "runs"
+    cfg = tmp_path / "settings.json"
+    cfg.write_text(json.dumps({k: v for k, v in TINY.items() if k != "env"}))
+    runner = CliRunner()
+    train = ["train", "toy", "--config", str(cfg), "--runs-dir", str(runs)]
+    with monkeypatch.context() as patch:
+        patch.setattr(builtins, "open", builtins.open)  # put back when the context ends
+        install("policies", 2, 0)
+        failed = runner.invoke(app, train)
+    assert failed.exit_code == 1, failed.output
+    (line,) = failed.stderr.strip().splitlines()
+    assert line.startswith("error: cannot write") and "policies/" in line
+    assert "No space left on device" in line and "free some space" in line
+    run = only_run(runs)
+    assert f"v2f train --resume {run}" in line and leftovers(run) == []
+    assert json.loads((run / "run.json").read_text())["status"] == "failed"
+    resumed = runner.invoke(app, ["train", "--resume", str(run)])
+    assert resumed.exit_code == 0, resumed.output
+    assert_complete(run)

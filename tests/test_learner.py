@@ -22,6 +22,7 @@ def max_utility_loss(values: np.ndarray, n_objectives: int, horizon: int) -> flo
     return max(toy_optimal_value(w, n_objectives, horizon) - (values @ w).max() for w in ws)
 
 
+@pytest.mark.slow
 def test_ppo_ccs_recovers_the_toy_ccs(isolated_runs_dir):
     folder, trainer, result = train(TOY_SOLVING, isolated_runs_dir)
     assert result.status == "finished"
@@ -74,6 +75,7 @@ def test_resume_continues_exactly(tmp_path):
     assert all(torch.equal(final_a[k], final_b[k]) for k in final_a)
 
 
+@pytest.mark.slow
 def test_short_ant_run_writes_every_topic(isolated_runs_dir):
     settings = {"env": "ant", "steps": 4096, "num_envs": 2, "num_steps": 512, "value_episodes": 1}
     settings |= {"segments_per_phase": 1, "ppo": {"epochs": 1, "num_minibatches": 2}}

@@ -155,6 +155,7 @@ TINY_PIXELS = {
 }
 
 
+@pytest.mark.slow
 def test_replays_in_the_training_process_leave_its_frames_alone(short_ant, tmp_path):
     # Under fixed W and the one actor carried over nothing the training does depends
     # on S's values, so replaying each segment's policy (value_by = eval, in this
@@ -174,6 +175,7 @@ def test_replays_in_the_training_process_leave_its_frames_alone(short_ant, tmp_p
     assert len(training(a)) > 8 and training(a) == training(b)
 
 
+@pytest.mark.slow
 def test_a_tiny_pixel_run_trains_evaluates_and_resumes(short_ant, tmp_path):
     whole, trainer, result = train(TINY_PIXELS, tmp_path / "whole")
     assert result.status == "finished"
@@ -197,3 +199,22 @@ def test_a_tiny_pixel_run_trains_evaluates_and_resumes(short_ant, tmp_path):
     for command in (["explain", record.id], ["ccs", record.id], ["compare", "PPO_CCS"]):
         result = runner.invoke(app, [*command, "--episodes", "1", *runs])
         assert result.exit_code == 0, result.output
+
+
+def test_rendered_frames_are_the_observations_and_the_stack_shifts_each_step(short_ant):
+    """The fast tier's rendering check (the tiny runs above are slow): two copies render
+    their own 84x84 frames, stacked two deep, new ones at the end of each stack."""
+    from v2f_cli.envs.engine import make_vector_env
+
+    env = make_vector_env(short_ant, 2, obs="pixels", frame_stack=2)
+    try:
+        size = pixels.frame_dim(1)
+        first = env.reset(seed=0)
+        assert first.shape == (2, 2 * size) and env.obs_dim == 2 * size
+        assert np.array_equal(first[:, :size], first[:, size:])  # a new episode repeats
+        assert first.min() >= 0 and first.max() <= 255 and first.std() > 0  # not blank
+        res = env.step(np.zeros((2, 8), np.float32))
+        assert np.array_equal(res.obs[:, :size], first[:, size:])  # oldest frame first
+        assert res.obs.shape == (2, 2 * size) and res.rewards.shape == (2, 4)
+    finally:
+        env.close()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pytest
 import torch
 
 from v2f_cli.config import TrainConfig
@@ -75,6 +76,7 @@ def test_small_jobs_and_pixels_stay_in_this_process(monkeypatch):
     assert replay_workers(ant, 20, 5) == 1
 
 
+@pytest.mark.slow
 def test_selection_ranks_the_same_members_either_way(tmp_path, monkeypatch):
     from v2f_cli.learn.selection import rank_members
     from v2f_cli.registry.run_record import CcsPolicy
@@ -105,6 +107,7 @@ def test_replays_in_this_process_leave_the_torch_stream_where_it_was(tmp_path):
     assert torch.equal(torch.get_rng_state(), before)
 
 
+@pytest.mark.slow
 def test_a_refined_run_trains_the_same_whether_its_replays_ran_here_or_in_workers(
     tmp_path, monkeypatch
 ):

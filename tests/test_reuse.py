@@ -4,6 +4,7 @@ switch restores it exactly, and that runs with it stay seeded and resumable."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from learner_helpers import TINY, TOY_SOLVING, assert_seeded_and_resumes, log_without_timing, train
 from test_learner import max_utility_loss
@@ -77,6 +78,7 @@ def test_runs_with_reuse_are_seeded_and_resume_exactly(tmp_path):
         assert log_without_timing(cut.log_path) == log_without_timing(last.log_path)
 
 
+@pytest.mark.slow
 def test_reuse_recovers_the_toy_front_at_least_as_well(tmp_path):
     losses = {}
     for reuse in ("last", "best"):

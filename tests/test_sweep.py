@@ -68,6 +68,7 @@ def sweep_record(runs: Path) -> dict:
     return json.loads(path.read_text())
 
 
+@pytest.mark.slow
 def test_four_toy_trials_finish_and_compare_pools_them(tmp_path):
     runs = tmp_path / "runs"
     done = v2f("sweep", str(sweep_file(tmp_path)), "--runs-dir", str(runs), "--num-cpus", "2")
@@ -92,6 +93,7 @@ def test_four_toy_trials_finish_and_compare_pools_them(tmp_path):
     assert again.returncode == 0 and {t["run"] for t in sweep_record(runs)["trials"]} == ids
 
 
+@pytest.mark.slow
 def test_a_trial_with_a_bad_setting_fails_alone(tmp_path):
     runs = tmp_path / "runs"
     done = v2f("sweep", str(sweep_file(tmp_path, objective="nowhere")), "--runs-dir", str(runs))
@@ -115,6 +117,7 @@ def running_with_checkpoint(runs: Path) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_run_again_does_not_redo_finished_trials(tmp_path):
     runs = tmp_path / "runs"
     path = sweep_file(tmp_path, steps=16384)
@@ -192,6 +195,7 @@ def ray_head(extra: list[str], prefix: list[str] | None = None) -> Iterator[str]
                 head.wait(timeout=60)
 
 
+@pytest.mark.slow
 def test_a_local_sweep_ignores_a_cluster_that_ray_start_recorded_and_is_gone(tmp_path):
     """Ray's default joins the address in <tmp>/ray/ray_current_cluster, and retries a
     dead one for minutes; a sweep without --address starts a cluster of its own."""
@@ -211,6 +215,7 @@ def test_a_local_sweep_ignores_a_cluster_that_ray_start_recorded_and_is_gone(tmp
     assert [t["status"] for t in sweep_record(tmp_path / "runs")["trials"]] == ["finished"]
 
 
+@pytest.mark.slow
 def test_address_runs_the_trials_on_that_cluster(tmp_path):
     with ray_head([]) as address:
         runs = tmp_path / "runs"
@@ -225,6 +230,7 @@ def test_address_runs_the_trials_on_that_cluster(tmp_path):
     assert line.startswith(f"error: cannot start or join Ray at {address}")
 
 
+@pytest.mark.slow
 def test_a_worker_that_cannot_write_the_runs_dir_fails_the_sweep_in_one_line(tmp_path):
     """The head node (and so its workers) runs in a mount namespace where the runs dir
     is a read-only filesystem, as on a worker node that lacks the shared path."""
