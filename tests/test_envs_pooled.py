@@ -174,6 +174,7 @@ def test_envpool_with_other_mujoco_bindings_is_refused_and_auto_avoids_it(monkey
         resolve_engine("envpool", get_preset("ant"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("engine", "recorded", "env_class"),
     [("auto", "envpool-async", "PipelinedEnvPool"), ("envpool", "envpool", "EnvPoolVectorEnv")],
