@@ -21,11 +21,15 @@ from v2f_cli.registry.mcap_log import read_log
 
 
 def test_fixed_weight_is_e_k_or_the_env_rewards_weight():
+    """FixedWeight takes a raw-value preference: e_k for objective k, ones for the env."""
     scales = np.array([2.0, 6.0])
     seg = Segment("phase", 0, 0, 5)
-    assert FixedWeight(5, 1, "target2").start_segment(seg, scales).tolist() == [0.0, 1.0]
+    assert FixedWeight(5, np.array([0.0, 1.0]), "target2").start_segment(seg, scales).tolist() == [
+        0.0,
+        1.0,
+    ]
     # sum_i r_i = sum_i s_i (r_i / s_i): the env reward is w proportional to the scales
-    env = FixedWeight(5, None, "env")
+    env = FixedWeight(5, np.ones(2), "env")
     assert env.start_segment(seg, scales).tolist() == [0.25, 0.75]
     assert env.segments == [seg] and env.describe(seg) == "env"
     assert env.end_segment(seg, np.ones(2) / 2, np.ones(2), np.ones(2)) is None
@@ -103,7 +107,7 @@ class RecordingSchedule(FixedWeight):
     """A schedule of its own: two segments under [0.5, 0.5], each end recorded."""
 
     def __init__(self, iterations: int):
-        super().__init__(iterations, None, "half")
+        super().__init__(iterations, np.ones(2), "half")
         half = iterations // 2
         self.segments = [Segment("phase", 0, 0, half), Segment("phase", 0, 1, iterations - half)]
         self.calls: list[tuple] = []

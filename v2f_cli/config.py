@@ -116,8 +116,9 @@ class TrainConfig(BaseModel):
     objective: str | None = Field(
         None,
         description=(
-            "--algo ppo only: the objective to train on, or 'env' (the default there) for "
-            "the env's own reward."
+            "--algo ppo only: the objective to train on, 'env' (the default there) for "
+            "the env's own reward, or comma-separated weights on the objectives normalised "
+            "as the front figures are (the preset's front block)."
         ),
     )
     weights: WeightMode = Field(

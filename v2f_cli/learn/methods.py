@@ -10,10 +10,11 @@ from __future__ import annotations
 from typing import Protocol
 
 from v2f_cli.config import TrainConfig, build_config
-from v2f_cli.envs.preference import preference_weights
+from v2f_cli.envs.preference import is_weight_list, objective_preference, preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.schedule import AolsSchedule, FixedWeight, WeightSchedule, plan_segments
+from v2f_cli.number_text import general
 
 
 class Method(Protocol):
@@ -32,22 +33,32 @@ class Method(Protocol):
 
 
 class SingleObjectivePPO:
-    """PPO on one objective, or on the env's own scalar reward (``objective = "env"``)."""
+    """PPO on one objective, on the env's own scalar reward (``objective = "env"``), or on
+    weights over the front figures' normalised objectives (``objective = "0.5,0.5"``)."""
 
     has_ccs = False
 
     def label(self, cfg: TrainConfig, preset: EnvPreset) -> str:
-        if cfg.objective == "env":
+        objective = str(cfg.objective)
+        if objective == "env":
             return "PPO (env reward)"
-        return f"PPO ({preset.objectives[preset.objective_index(str(cfg.objective))].short})"
+        if is_weight_list(objective):  # a column of its own per weight in compare
+            return f"PPO (w {_weights_text(objective)})"
+        return f"PPO ({preset.objectives[preset.objective_index(objective)].short})"
 
     def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
-        if cfg.objective != "env":
-            preset.objective_index(str(cfg.objective))
+        objective_preference(preset, str(cfg.objective))
 
     def schedule(self, cfg: TrainConfig, preset: EnvPreset) -> FixedWeight:
-        objective = None if cfg.objective == "env" else preset.objective_index(str(cfg.objective))
-        return FixedWeight(cfg.iterations, objective, str(cfg.objective))
+        objective = str(cfg.objective)
+        preference = objective_preference(preset, objective)
+        shown = f"w {_weights_text(objective)}" if is_weight_list(objective) else objective
+        return FixedWeight(cfg.iterations, preference, shown)
+
+
+def _weights_text(weights: str) -> str:
+    """--objective's weights as labels show them: ``0.5,0.1,0.1,0.3``."""
+    return ",".join(general(float(x)) for x in weights.split(","))
 
 
 class PPOCCS:

@@ -6,8 +6,9 @@ is split into segments; at a segment's start the schedule gives the weight w
 end it receives the value vector measured there. The trainer runs the same
 loop for every method; the method is the schedule:
 
-* :class:`FixedWeight`, single-objective PPO: one segment, one weight (e_k, or
-  the env's own reward, which is w proportional to the objective scales);
+* :class:`FixedWeight`, single-objective PPO: one segment, one weight (e_k, the
+  env's own reward, which is w proportional to the objective scales, or weights on
+  the front figures' normalised objectives);
 * :class:`AolsSchedule`, PPO_CCS: one phase per objective, each a run of
   ``segments_per_phase`` segments; AOLS sets row i of the IORM W inside R_i at
   each segment start and adds the measured vector to S at its end. Once the
@@ -206,9 +207,11 @@ def _share_iterations(total: int, share: float, keep: int) -> int:
 
 
 def refine_weight(preference: np.ndarray, scales: np.ndarray) -> np.ndarray:
-    """The --prefer weight on normalised objectives: p.r = sum_i (p_i s_i)(r_i / s_i),
-    so w is p * s, scaled to sum 1 in absolute value (the scalarized advantages are
-    normalised per minibatch, so only the direction matters)."""
+    """A preference p on raw values (--prefer; --algo ppo's --objective) as a weight on
+    the objectives training sees, r_i / s_i (s: the run's objective scales):
+    p.r = sum_i (p_i s_i)(r_i / s_i), so w is p * s, scaled to sum 1 in absolute value
+    (the scalarized advantages are normalised per minibatch, so only the direction
+    matters)."""
     w = np.asarray(preference, dtype=float) * np.asarray(scales, dtype=float)
     total = np.abs(w).sum()
     if total == 0:
@@ -222,21 +225,21 @@ def refine_weight(preference: np.ndarray, scales: np.ndarray) -> np.ndarray:
 class FixedWeight:
     """Single-objective PPO: the whole budget is one segment under one weight."""
 
-    def __init__(self, iterations: int, objective: int | None, label: str):
+    def __init__(self, iterations: int, preference: np.ndarray, label: str):
         self.segments = [Segment("phase", 0, 0, iterations)]  # no IORM to set a row of
-        self.objective = objective  # None: the env's own scalar reward
+        # Weights on raw values (envs/preference.py: objective_preference): ones for the
+        # env's own scalar reward, e_k for objective k, w_i / span_i for weights w on
+        # the front figures' normalised objectives.
+        self.preference = np.asarray(preference, dtype=float)
         self.label = label
 
     def describe(self, seg: Segment) -> str:
         return self.label
 
     def start_segment(self, seg: Segment, scales: np.ndarray) -> np.ndarray:
-        if self.objective is None:
-            w = np.asarray(scales, dtype=float)  # sum_i r_i = sum_i s_i (r_i / s_i)
-            return w / w.sum()
-        w = np.zeros(len(scales))
-        w[self.objective] = 1.0
-        return w
+        """The preference as a weight on scaled objectives (:func:`refine_weight`): the
+        env reward's is s / sum(s), objective k's is e_k."""
+        return refine_weight(self.preference, scales)
 
     def start_policy(self, weight: np.ndarray) -> None:
         return None
