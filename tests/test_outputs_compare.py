@@ -69,7 +69,7 @@ def test_every_format_carries_the_same_numbers(runs):
     rows = [r for r in every if r["objective"] in data["rows"]]
     assert len(rows) == len(data["rows"]) * len(data["columns"])
     front_rows = [r for r in every if r["objective"] not in data["rows"]]
-    assert len(front_rows) == 5 * len(data["columns"])
+    assert len(front_rows) == 7 * len(data["columns"])  # toy: no test preferences
     for r in front_rows:
         front = next(c for c in data["columns"] if c["label"] == r["label"])["front"]
         expected = {
@@ -78,6 +78,8 @@ def test_every_format_carries_the_same_numbers(runs):
             "hypervolume, union": (front["union"]["hypervolume"], None),
             "expected utility, union": (front["union"]["expected_utility"], None),
             "policies, union": (front["union"]["policies"], None),
+            "raw hypervolume": (front["raw_hypervolume_mean"], front["raw_hypervolume_std"]),
+            "raw hypervolume, union": (front["union"]["raw_hypervolume"], None),
         }[r["objective"]]
         assert int(r["n_runs"]) == 1 and r["n_episodes"] == ""
         assert float(r["mean"]) == expected[0]
@@ -98,6 +100,8 @@ def test_every_format_carries_the_same_numbers(runs):
         "hypervolume, union",
         "expected utility, union",
         "policies, union",
+        "raw hypervolume",
+        "raw hypervolume, union",
     ]
     for line, (i, row) in zip(md[2 : 2 + n_rows], enumerate(data["rows"]), strict=True):
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -241,3 +245,83 @@ def test_a_sweep_over_several_envs_is_compared_one_env_at_a_time(runs):
     assert data["env"] == "toy" and [r["run"] for c in data["columns"] for r in c["runs"]] == [ccs]
     missing = runner.invoke(app, ["compare", "--sweep", record.id, "--env", "reacher"])
     assert "no finished trial on reacher (it has toy, toy3)" in one_error_line(missing)
+
+
+def _evaluated_values(root, run):
+    names = RunFolder(root / run).load().summary.offered
+    return np.array(
+        [json.loads((root / run / "eval" / f"{n}-n2-s0.json").read_text())["mean"] for n in names]
+    )
+
+
+def test_without_a_front_block_there_are_no_test_preferences_and_raw_hv_is_stated(runs):
+    data = json.loads(compare())
+    assert data["test_weights"] is None
+    assert all(c["preferences"] is None for c in data["columns"])
+    span = np.prod(data["front_scale"]["span"])
+    for col in data["columns"]:
+        union = col["front"]["union"]
+        assert union["raw_hypervolume"] == pytest.approx(union["hypervolume"] * span)
+    table = " ".join(compare(fmt="table").split())
+    assert "no test preferences: env preset 'toy' has no front block" in table
+    assert "utility at w=" not in compare(fmt="latex") + compare(fmt="csv")
+
+
+def test_a_front_block_gives_utilities_and_losses_in_every_format(runs, tmp_path, monkeypatch):
+    """toy with a front block (a user preset of the same name): each column's utility at
+    the 5 test weights, its loss against the table's best, and raw HV, in every format."""
+    from v2f_cli.envs.presets import get_preset
+
+    root, ccs, ppo = runs
+    compare()  # evaluates every offered policy (2 episodes, seed 0) into the cache
+    values = {run: _evaluated_values(root, run) for run in (ppo, ccs)}
+    every = np.concatenate(list(values.values()))
+    ref = every.min(axis=0) - 1.0
+    span = every.max(axis=0) - ref + 1.0
+    preset = get_preset("toy").model_dump() | {
+        "front": {"reference": ref.tolist(), "span": span.tolist()}
+    }
+    (tmp_path / "toy.json").write_text(json.dumps(preset))
+    monkeypatch.setenv("V2F_PRESETS_PATH", str(tmp_path))
+
+    data = json.loads(compare())
+    assert data["front_scale"]["source"] == "preset"
+    t = np.linspace(0, 1, 5)
+    weights = np.column_stack([t, 1 - t])
+    np.testing.assert_allclose(data["test_weights"], weights)
+    # by hand: per column the best w.z of its policies, the loss against the best column
+    u = np.array([np.max(weights @ ((values[r] - ref) / span).T, axis=1) for r in (ppo, ccs)])
+    loss = u.max(axis=0) - u
+    for k, col in enumerate(data["columns"]):
+        prefs = col["preferences"]
+        np.testing.assert_allclose(prefs["utilities"], u[k])
+        np.testing.assert_allclose(prefs["loss"], loss[k], atol=1e-12)
+        assert prefs["loss_max"] == pytest.approx(loss[k].max())
+        assert prefs["loss_mean"] == pytest.approx(loss[k].mean())
+        union = col["front"]["union"]
+        assert union["raw_hypervolume"] == pytest.approx(union["hypervolume"] * np.prod(span))
+    assert min(c["preferences"]["loss_max"] for c in data["columns"]) >= 0
+    assert np.allclose(loss.min(axis=0), 0)  # some column is the best at each weight
+
+    names = [f"utility at w=({a:g}, {b:g})" for a, b in weights]
+    names += ["utility loss, max", "utility loss, mean"]
+    lines = list(csv.DictReader(io.StringIO(compare(fmt="csv"))))
+    for col in data["columns"]:
+        mine = {r["objective"]: r for r in lines if r["label"] == col["label"]}
+        p = col["preferences"]
+        for name, value in zip(
+            names, [*p["utilities"], p["loss_max"], p["loss_mean"]], strict=True
+        ):
+            assert float(mine[name]["mean"]) == value and mine[name]["std"] == ""
+        raw = mine["raw hypervolume, union"]
+        assert float(raw["mean"]) == col["front"]["union"]["raw_hypervolume"]
+
+    tex = compare(fmt="latex")
+    for name in names:
+        (line,) = [x for x in tex.splitlines() if x.startswith(name + " &")]
+    cells = [c.strip().strip("$") for c in line.removesuffix(r"\\").split("&")[1:]]
+    assert cells == [f"{c['preferences']['loss_mean']:.4f}" for c in data["columns"]]
+    md = compare(fmt="markdown")
+    assert all(f"| {name} |" in md for name in names)
+    table = compare(fmt="table")
+    assert "utility loss, max" in table and "raw hypervolume" in table

@@ -53,6 +53,10 @@ class EnvPoolSpec(BaseModel):
     )
 
 
+#: How far from 1 a test weight's sum may be (weights written with a few decimals).
+SIMPLEX_TOLERANCE = 1e-6
+
+
 class FrontSpec(BaseModel):
     """How front-quality figures read this env's values (raw units, one per objective).
 
@@ -67,6 +71,21 @@ class FrontSpec(BaseModel):
         description="The hypervolume's reference point: no better than any policy scores."
     )
     span: list[float] = Field(description="The normalising range above the reference (> 0).")
+    test_weights: list[list[float]] | None = Field(
+        default=None,
+        description="The test preferences: weights on the normalised objectives, each on "
+        "the simplex; None: derived from the spans (v2f_cli.report.front.front_test_weights).",
+    )
+
+    @model_validator(mode="after")
+    def _weights_on_the_simplex(self) -> FrontSpec:
+        if self.test_weights == []:
+            raise ValueError("front.test_weights is empty; leave it out to derive them")
+        for w in self.test_weights or []:
+            on_simplex = all(x >= 0 for x in w) and abs(sum(w) - 1.0) <= SIMPLEX_TOLERANCE
+            if not on_simplex:  # also a NaN, which compares False
+                raise ValueError(f"front.test_weights {w} is not on the simplex (>= 0, sum 1)")
+        return self
 
 
 class EnvPreset(BaseModel):
@@ -115,6 +134,8 @@ class EnvPreset(BaseModel):
             n = self.n_objectives
             if len(self.front.reference) != n or len(self.front.span) != n:
                 raise ValueError(f"front.reference and front.span need {n} numbers each")
+            if any(len(w) != n for w in self.front.test_weights or []):
+                raise ValueError(f"front.test_weights need {n} numbers each")
             if min(self.front.span) <= 0:
                 raise ValueError("front.span must be positive")
         return self
@@ -177,6 +198,15 @@ def all_presets() -> dict[str, EnvPreset]:
     return {p.name: p for p in order}
 
 
+#: Front blocks of MO-Gymnasium envs, by gym id. Without one, an env's figures are
+#: normalised by the range of the policies in each table, so they compare only within it;
+#: with one, the figures of every run of the env compare.
+MO_FRONTS = {
+    # x-velocity return 0 to 5000 and energy (control cost) return -1500 to 0 map to 0-1
+    "mo-halfcheetah-v5": FrontSpec(reference=[0.0, -1500.0], span=[5000.0, 1500.0]),
+}
+
+
 def _mo_preset(gym_id: str) -> EnvPreset:
     try:
         import mo_gymnasium  # noqa: F401
@@ -204,6 +234,7 @@ def _mo_preset(gym_id: str) -> EnvPreset:
         source="mo-gymnasium",
         gym_id=gym_id,
         vocabulary=Vocabulary(objectives=objectives),
+        front=MO_FRONTS.get(gym_id),
     )
 
 

@@ -6,6 +6,11 @@ and the episode length; one column per method label (``PPO (Rfor)``,
 episodes of each run's selected policy, pooled over every run in the column
 (several seeds of one method): the header says how many runs and episodes.
 
+Under them, the front quality of each column's evaluated policies (hypervolume, also
+in raw units, and expected utility) and, where the env preset has a ``front`` block, the
+column at the task's test preferences: its utility at each test weight and its utility
+loss against the best policy of the whole table (max and mean over the weights).
+
 The builders here are pure: they take evaluation results and return data, a
 ``rich.table.Table`` or text. Choosing runs and evaluating them is
 :func:`select_runs` and the command's job.
@@ -25,11 +30,20 @@ from rich.table import Table
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
 from v2f_cli.learn.methods import method_of
-from v2f_cli.number_text import fixed
+from v2f_cli.number_text import fixed, general
 from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, list_runs, open_run, shown_status
-from v2f_cli.report.front import FrontQuality, FrontScale, front_quality, front_scale, scale_note
+from v2f_cli.report.front import (
+    FrontQuality,
+    FrontScale,
+    front_quality,
+    front_scale,
+    front_test_weights,
+    scale_note,
+    utilities_at,
+    utility_loss,
+)
 
 ENV_RETURN = "env return"
 LENGTH = "episode length"
@@ -212,9 +226,22 @@ class ColumnFront(BaseModel):
     per_run: list[FrontQuality]
     hypervolume_mean: float
     hypervolume_std: float
+    raw_hypervolume_mean: float
+    raw_hypervolume_std: float
     expected_utility_mean: float
     expected_utility_std: float
     union: FrontQuality
+
+
+class ColumnPreferences(BaseModel):
+    """A column at the task's test preferences: per test weight, the best w.z over the
+    column's evaluated policies (the union of its runs'), and how far that falls below
+    the best policy of the whole table at the weight."""
+
+    utilities: list[float]
+    loss: list[float]
+    loss_max: float
+    loss_mean: float
 
 
 class ComparisonColumn(BaseModel):
@@ -227,6 +254,7 @@ class ComparisonColumn(BaseModel):
     mean: list[float]
     std: list[float]
     front: ColumnFront
+    preferences: ColumnPreferences | None = None
 
 
 class Comparison(BaseModel):
@@ -236,17 +264,21 @@ class Comparison(BaseModel):
     rows: list[str]
     columns: list[ComparisonColumn]
     front_scale: FrontScale
+    test_weights: list[list[float]] | None = None
 
 
 def column_front(group: list[RunEval], scale: FrontScale) -> ColumnFront:
     per_run = [front_quality(np.asarray(g.policy_values), scale) for g in group]
     hv = np.array([f.hypervolume for f in per_run])
+    raw_hv = np.array([f.raw_hypervolume for f in per_run])
     eu = np.array([f.expected_utility for f in per_run])
     union = np.concatenate([np.asarray(g.policy_values, dtype=float) for g in group])
     return ColumnFront(
         per_run=per_run,
         hypervolume_mean=float(hv.mean()),
         hypervolume_std=float(hv.std()),
+        raw_hypervolume_mean=float(raw_hv.mean()),
+        raw_hypervolume_std=float(raw_hv.std()),
         expected_utility_mean=float(eu.mean()),
         expected_utility_std=float(eu.std()),
         union=front_quality(union, scale),
@@ -292,7 +324,101 @@ def compare_data(evals: list[RunEval], preset: EnvPreset) -> Comparison:
                 front=column_front(group, scale),
             )
         )
-    return Comparison(env=evals[0].record.env, rows=rows, columns=columns, front_scale=scale)
+    data = Comparison(env=evals[0].record.env, rows=rows, columns=columns, front_scale=scale)
+    return with_preferences(data, preset, by_label)
+
+
+# ---------------------------------------------------------------- test preferences
+
+
+def column_preferences(
+    unions: list[np.ndarray], scale: FrontScale, weights: np.ndarray
+) -> list[ColumnPreferences]:
+    """Per column (the raw values of its evaluated policies): its utilities at the test
+    weights and its loss against the best column at each, with the max and the mean."""
+    utilities = np.array([utilities_at(values, scale, weights) for values in unions])
+    losses = utility_loss(utilities)
+    return [
+        ColumnPreferences(
+            utilities=u.tolist(),
+            loss=loss.tolist(),
+            loss_max=float(loss.max()),
+            loss_mean=float(loss.mean()),
+        )
+        for u, loss in zip(utilities, losses, strict=True)
+    ]
+
+
+def with_preferences(
+    data: Comparison, preset: EnvPreset, by_label: dict[str, list[RunEval]]
+) -> Comparison:
+    """``data`` with its columns at the preset's test preferences; unchanged where the
+    preset has no front block (it has no test preferences)."""
+    if preset.front is None:
+        return data
+    weights = front_test_weights(preset.front)
+    unions = [
+        np.concatenate([np.asarray(g.policy_values, dtype=float) for g in group])
+        for group in by_label.values()
+    ]
+    prefs = column_preferences(unions, data.front_scale, weights)
+    columns = [
+        c.model_copy(update={"preferences": p}) for c, p in zip(data.columns, prefs, strict=True)
+    ]
+    return data.model_copy(update={"columns": columns, "test_weights": weights.tolist()})
+
+
+def weight_text(w: list[float]) -> str:
+    return "(" + ", ".join(general(x, 3) for x in w) + ")"
+
+
+def preference_rows(data: Comparison, digits: int = 4) -> list[tuple[str, list[str]]]:
+    """The rows of the test preferences, (name, a cell per column): the utility at each
+    test weight, then the utility loss's max and mean; none without test weights."""
+    if data.test_weights is None:
+        return []
+    prefs = [c.preferences for c in data.columns if c.preferences is not None]
+    rows = [
+        (f"utility at w={weight_text(w)}", [fixed(p.utilities[k], digits) for p in prefs])
+        for k, w in enumerate(data.test_weights)
+    ]
+    rows.append(("utility loss, max", [fixed(p.loss_max, digits) for p in prefs]))
+    rows.append(("utility loss, mean", [fixed(p.loss_mean, digits) for p in prefs]))
+    return rows
+
+
+def preference_csv_rows(data: Comparison) -> list[list[str]]:
+    """The test preferences' CSV lines, full precision: (name, label, value, "" for the
+    std, n_runs, "" for n_episodes), in the order of :func:`preference_rows`."""
+    if data.test_weights is None:
+        return []
+    lines = []
+    for c in data.columns:
+        p = c.preferences
+        if p is None:
+            continue
+        named = [
+            (f"utility at w={weight_text(w)}", u)
+            for w, u in zip(data.test_weights, p.utilities, strict=True)
+        ]
+        named += [("utility loss, max", p.loss_max), ("utility loss, mean", p.loss_mean)]
+        lines += [[name, c.label, repr(v), "", str(c.n_runs), ""] for name, v in named]
+    return lines
+
+
+def preference_note(data: Comparison) -> str:
+    """What the test-preference rows mean, or why there are none."""
+    if data.test_weights is None:
+        return (
+            f"no test preferences: env preset '{data.env}' has no front block, so no "
+            "utility at test weights or utility loss"
+        )
+    return (
+        f"utility at each of the env preset's {len(data.test_weights)} test weights w (on the "
+        "normalised objectives z): the best w.z over the column's evaluated policies, "
+        "every run's; utility loss: the best of the whole table at w less the column's, "
+        "max and mean over the test weights"
+    )
 
 
 def _counts(col: ComparisonColumn) -> str:
@@ -323,11 +449,20 @@ FRONT_ROWS = (
     ("hypervolume, union", lambda c: fixed(c.front.union.hypervolume, 4)),
     ("expected utility, union", lambda c: fixed(c.front.union.expected_utility, 4)),
     ("policies, union", lambda c: str(c.front.union.policies)),
+    (
+        "raw hypervolume",
+        lambda c: (
+            f"{general(c.front.raw_hypervolume_mean)} ± {general(c.front.raw_hypervolume_std)}"
+        ),
+    ),
+    ("raw hypervolume, union", lambda c: general(c.front.union.raw_hypervolume)),
 )
 FRONT_CAPTION = (
     "front quality: hypervolume and expected utility of each run's evaluated policies "
     "(its CCS members and selected policy; a PPO run's one policy), mean ± std over the "
-    "runs of a column, and of the union of the column's policies"
+    "runs of a column, and of the union of the column's policies; raw hypervolume: the "
+    "same in raw units against the reference point (the normalised one times the "
+    "product of the spans)"
 )
 
 
@@ -344,11 +479,22 @@ def compare_table(data: Comparison) -> Table:
     table.add_section()
     for name, cell in FRONT_ROWS:
         table.add_row(name, *(cell(col) for col in data.columns))
+    add_preference_rows(table, data)
     table.caption = (
         "mean ± std (population) over evaluation episodes of undiscounted raw returns, "
-        f"pooled over the runs of a column; {FRONT_CAPTION}; {scale_note(data.front_scale)}"
+        f"pooled over the runs of a column; {FRONT_CAPTION}; {scale_note(data.front_scale)}; "
+        f"{preference_note(data)}"
     )
     return table
+
+
+def add_preference_rows(table: Table, data: Comparison) -> None:
+    """The test preferences' rows, in a section of their own; none without test weights."""
+    rows = preference_rows(data)
+    if rows:
+        table.add_section()
+    for name, cells in rows:
+        table.add_row(escape(name), *cells)
 
 
 def to_markdown(data: Comparison) -> str:
@@ -363,6 +509,8 @@ def to_markdown(data: Comparison) -> str:
         lines.append(f"| {esc(row)} | " + " | ".join(_cell(c, i) for c in data.columns) + " |")
     for name, cell in FRONT_ROWS:
         lines.append(f"| {name} | " + " | ".join(cell(c) for c in data.columns) + " |")
+    for name, cells in preference_rows(data):
+        lines.append(f"| {esc(name)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -393,15 +541,29 @@ def to_latex(data: Comparison) -> str:
     for name, cell in FRONT_ROWS:
         cells = [f"${cell(c).replace('±', chr(92) + 'pm')}$" for c in cols]
         out.append(latex_escape(name) + " & " + " & ".join(cells) + r" \\")
+    out += preference_latex_rows(data)
     out += [
         r"\bottomrule",
         r"\end{tabular}",
         f"\\caption{{Mean $\\pm$ std of undiscounted returns on {latex_escape(data.env)}, "
         "selected policy of each run; front quality (hypervolume, expected utility) of "
-        "each run's evaluated policies, mean $\\pm$ std over runs, and of their union.}",
+        "each run's evaluated policies, mean $\\pm$ std over runs, and of their union; "
+        "raw hypervolume in raw units against the reference point; "
+        f"{latex_escape(preference_note(data))}.}}",
         r"\end{table}",
     ]
     return "\n".join(out) + "\n"
+
+
+def preference_latex_rows(data: Comparison) -> list[str]:
+    """The test preferences' LaTeX lines, under a rule; none without test weights."""
+    rows = preference_rows(data)
+    if not rows:
+        return []
+    lines = [r"\midrule"]
+    for name, cells in rows:
+        lines.append(latex_escape(name) + " & " + " & ".join(f"${x}$" for x in cells) + r" \\")
+    return lines
 
 
 CSV_FIELDS = ["objective", "label", "mean", "std", "n_runs", "n_episodes"]
@@ -428,6 +590,9 @@ def to_csv(data: Comparison) -> str:
             ("hypervolume, union", repr(f.union.hypervolume), ""),
             ("expected utility, union", repr(f.union.expected_utility), ""),
             ("policies, union", str(f.union.policies), ""),
+            ("raw hypervolume", repr(f.raw_hypervolume_mean), repr(f.raw_hypervolume_std)),
+            ("raw hypervolume, union", repr(f.union.raw_hypervolume), ""),
         ]
         writer.writerows([name, c.label, mean, std, c.n_runs, ""] for name, mean, std in rows)
+    writer.writerows(preference_csv_rows(data))
     return buf.getvalue()
