@@ -2,7 +2,9 @@
 
 Thin: read and check the points, hand them to the CCS engine, print a table or one
 JSON object. `v2f ccs RUN`: the CCS a PPO_CCS run found, from its log (see
-:mod:`v2f_cli.report.ccs_report`), optionally as a figure (``--plot``).
+:mod:`v2f_cli.report.ccs_report`), optionally as a figure (``--plot``); with
+``--against RUN``, its final bound held against those runs' evaluated policies at the
+test weights (:mod:`v2f_cli.report.bound_check`).
 """
 
 from __future__ import annotations
@@ -113,6 +115,15 @@ def ccs(
             show_default=False,
         ),
     ] = None,
+    against: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--against",
+            help="With RUN: hold its final bound against these runs' evaluated policies "
+            "(of the same task) at the test weights (repeatable).",
+            show_default=False,
+        ),
+    ] = None,
     episodes: Episodes = EPISODES,
     seed: Seed = SEED,
     runs_dir: RunsDir = None,
@@ -123,7 +134,9 @@ def ccs(
     if run is not None:
         if ref is not None:
             raise UserError("--ref is for --points")
-        return _ccs_of_run(run, output_format, plot, runs_dir, episodes, seed)
+        return _ccs_of_run(run, output_format, plot, runs_dir, episodes, seed, against or [])
+    if against:
+        raise UserError("--against is for 'v2f ccs RUN'")
     if plot is not None:
         raise UserError("--plot is for 'v2f ccs RUN'")
     if points is None:
@@ -144,23 +157,30 @@ def ccs(
 
 
 def _ccs_of_run(
-    run: str, output_format: TableOrJson, plot: Path | None, runs_dir, episodes: int, seed: int
+    run: str,
+    output_format: TableOrJson,
+    plot: Path | None,
+    runs_dir,
+    episodes: int,
+    seed: int,
+    against: list[str],
 ) -> None:
     from v2f_cli.report import ccs_report
 
     folder = open_run(run, resolve_runs_dir(runs_dir))
     record = folder.load()
     data = ccs_report.ccs_run_data(folder, record)
+    # refused before anything is evaluated
+    check = _BoundCheck(folder, record, against, runs_dir, episodes) if against else None
     data["front"] = None  # a run still training has no final CCS to evaluate yet
+    data["bound_check"] = None
     if record.status == "finished" and record.summary.ccs:
         from v2f_cli.envs.presets import get_preset
-        from v2f_cli.learn.evaluate import evaluate_policies
-        from v2f_cli.registry.eval_cache import resolve_policy
 
-        offered = [resolve_policy(folder, record, p) for p in record.summary.offered]
-        with episode_bar(f"evaluating {record.id}") as on_episode:
-            done = evaluate_policies(folder, record, offered, episodes, seed, on_episode)
+        done = _evaluate(folder, record, episodes, seed)
         data["front"] = ccs_report.front_data(get_preset(record.env), done, episodes, seed)
+        if check is not None:
+            data["bound_check"] = check.rows({record.id: done}, seed)
     if plot is not None:
         from v2f_cli.report.plots import ccs_figure
 
@@ -174,6 +194,11 @@ def _ccs_of_run(
     console.print(ccs_report.history_table(data))
     for line in ccs_report.summary_lines(data):
         console.print(line)
+    if data["bound_check"] is not None:
+        from v2f_cli.report.bound_check import BoundRow, bound_table
+
+        rows = [BoundRow.model_validate(r) for r in data["bound_check"]["rows"]]
+        console.print(bound_table(rows, data["shorts"]))
     if plot is not None:
         from v2f_cli.report.plots import w_note
 
@@ -181,3 +206,58 @@ def _ccs_of_run(
         note = w_note(data)
         if note is not None:
             console.print(note)
+
+
+def _evaluate(folder, record, episodes: int, seed: int) -> dict:
+    """Every policy the run offers, evaluated (from its eval cache where it is there)."""
+    from v2f_cli.learn.evaluate import evaluate_policies
+    from v2f_cli.registry.eval_cache import resolve_policy
+
+    offered = [resolve_policy(folder, record, p) for p in record.summary.offered]
+    with episode_bar(f"evaluating {record.id}") as on_episode:
+        return evaluate_policies(folder, record, offered, episodes, seed, on_episode)
+
+
+class _BoundCheck:
+    """``--against``: the run's final bound and the other runs, checked on creation (one
+    line for a preset without a front block, a run of another task, too few episodes)."""
+
+    def __init__(self, folder, record, against: list[str], runs_dir, episodes: int):
+        from v2f_cli.envs.presets import get_preset
+        from v2f_cli.report.bound_check import MIN_EPISODES, check_against, final_aols
+
+        where = resolve_runs_dir(runs_dir)
+        self.others = [(f, f.load()) for f in (open_run(a, where) for a in against)]
+        self.front = check_against(record, get_preset(record.env), [r for _, r in self.others])
+        if episodes < MIN_EPISODES:
+            raise UserError(
+                f"--against needs --episodes {MIN_EPISODES} or more (a standard error), "
+                f"got {episodes}"
+            )
+        if record.objective_scales is None:
+            raise UserError(f"run {record.id} has no objective scales in its record")
+        self.record, self.episodes = record, episodes
+        self.aols = final_aols(folder, record)
+
+    def rows(self, done: dict[str, dict], seed: int) -> dict:
+        """The table's data: ``done`` holds the run's own evaluations; the other runs'
+        offered policies are evaluated here."""
+        import numpy as np
+
+        from v2f_cli.report.bound_check import NOISE_SE, bound_rows, test_weights
+
+        for folder, other in self.others:
+            if other.id not in done:
+                done[other.id] = _evaluate(folder, other, self.episodes, seed)
+        results = [e.result for evaluated in done.values() for e in evaluated.values()]
+        weights = test_weights(list(self.front.span))
+        scales = np.asarray(self.record.objective_scales, dtype=float)
+        rows = bound_rows(self.aols, scales, self.front, weights, results)
+        return {
+            "runs": list(done),
+            "episodes": self.episodes,
+            "seed": seed,
+            "noise_se": NOISE_SE,
+            "front": self.front.model_dump(),
+            "rows": [r.model_dump() for r in rows],
+        }
