@@ -227,3 +227,9 @@ def test_cli_refuses_a_preset_without_a_front_block(runs):
     _, ccs, ppo = runs
     line = one_error_line(runner.invoke(app, ["ccs", ccs, "--against", ppo]))
     assert "front block" in line
+
+
+def test_cli_refuses_too_few_episodes_for_a_standard_error(runs, toy_with_front):
+    _, ccs, ppo = runs
+    line = one_error_line(runner.invoke(app, ["ccs", ccs, "--against", ppo, "--episodes", "1"]))
+    assert "--episodes 2" in line
