@@ -16,6 +16,7 @@ from v2f_cli.number_text import vector
 from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.runs import RunFolder
 from v2f_cli.report import bound_check as bc
+from v2f_cli.report.front import front_test_weights
 
 runner = CliRunner()
 
@@ -126,15 +127,6 @@ def test_rows_pick_the_best_policy_and_flag_it():
     assert row.verdict == "FALSE BOUND"
 
 
-def test_placeholder_test_weights():
-    two = bc.test_weights([5000.0, 1500.0])
-    assert two.tolist() == [[0, 1], [0.25, 0.75], [0.5, 0.5], [0.75, 0.25], [1, 0]]
-    three = bc.test_weights([1.0, 1.0, 2.0])
-    assert three[0] == pytest.approx([0.25, 0.25, 0.5])  # the env reward's, on z
-    assert three[1] == pytest.approx([0.625, 0.125, 0.25])
-    assert np.allclose(three.sum(axis=1), 1.0) and len(three) == 4
-
-
 @pytest.fixture
 def toy_with_front(tmp_path, monkeypatch):
     """The toy preset with a front block (the built-in one has none)."""
@@ -153,7 +145,7 @@ def test_cli_holds_a_toy_run_against_a_toy_ppo(runs, toy_with_front):
     check = json.loads(result.stdout)["bound_check"]
     front = toy_with_front
     ref, span = np.array(front.reference), np.array(front.span)
-    weights = bc.test_weights(front.span)
+    weights = front_test_weights(front)
     assert [r["weight"] for r in check["rows"]] == weights.tolist()
     assert check["runs"] == [ccs, ppo]
     record = RunFolder(root / ccs).load()

@@ -244,13 +244,14 @@ class _BoundCheck:
         offered policies are evaluated here."""
         import numpy as np
 
-        from v2f_cli.report.bound_check import NOISE_SE, bound_rows, test_weights
+        from v2f_cli.report.bound_check import NOISE_SE, bound_rows
+        from v2f_cli.report.front import front_test_weights
 
         for folder, other in self.others:
             if other.id not in done:
                 done[other.id] = _evaluate(folder, other, self.episodes, seed)
         results = [e.result for evaluated in done.values() for e in evaluated.values()]
-        weights = test_weights(list(self.front.span))
+        weights = front_test_weights(self.front)
         scales = np.asarray(self.record.objective_scales, dtype=float)
         rows = bound_rows(self.aols, scales, self.front, weights, results)
         return {

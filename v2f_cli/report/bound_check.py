@@ -45,21 +45,6 @@ MIN_EPISODES = 2
 Verdict = Literal["holds", "FALSE BOUND"]
 
 
-# PLACEHOLDER (issue 34, lead: replace at merge with the shared per-preset test weights
-# in v2f_cli/envs/presets.py or v2f_cli/report/front.py, and delete this function).
-def test_weights(span: list[float]) -> np.ndarray:
-    """The test weights on front-normalised objectives: for 2 objectives 5 evenly
-    spaced; else the env reward's weight and the halfway points from it to each
-    objective's corner. The env reward is the sum of the raw objectives, sum_i v_i =
-    sum_i span_i z_i + const, so its weight on z is proportional to the spans."""
-    n = len(span)
-    if n == 2:
-        a = np.linspace(0.0, 1.0, 5)
-        return np.stack([a, 1.0 - a], axis=1)
-    env = np.asarray(span, dtype=float) / float(np.sum(span))
-    return np.vstack([env[None, :], (env[None, :] + np.eye(n)) / 2])
-
-
 @dataclass(frozen=True)
 class RunUnits:
     """A front weight as the run sees it: w.z = factor * (weight . x) + constant."""
