@@ -72,7 +72,21 @@ def test_raw_hypervolume_of_a_hand_made_front():
     area = 4000 * 900 + 2000 * (1200 - 900)  # 4.2M
     assert q.raw_hypervolume == pytest.approx(area)
     assert q.hypervolume == pytest.approx(area / (5000 * 1500))  # 0.56
-    assert raw_hypervolume(0.5, scale) == pytest.approx(0.5 * 7.5e6)
+    assert raw_hypervolume(raw, 0.5, scale) == pytest.approx(0.5 * 7.5e6)
+
+
+def test_raw_hypervolume_at_a_literature_reference_point():
+    """mo-halfcheetah's raw figure is at PGMORL's (-100, -6000), not its own reference."""
+    scale = front_scale(get_preset("mo:mo-halfcheetah-v5"), np.zeros((1, 2)))
+    assert scale.raw_reference == [-100.0, -6000.0]
+    raw = np.array([[4768.0, -1227.0], [1839.0, -420.0]])
+    # boxes from (-100, -6000): 4868 x 4773, and the second adds 1939 x (5580 - 4773)
+    area = 4868 * 4773 + 1939 * (5580 - 4773)
+    assert front_quality(raw, scale).raw_hypervolume == pytest.approx(area)
+    # the normalised figure still uses the block's own reference and spans
+    assert front_quality(raw, scale).hypervolume == pytest.approx(
+        (4768 / 5000) * (273 / 1500) + (1839 / 5000) * ((1080 - 273) / 1500)
+    )
 
 
 # ---------------------------------------------------------------- test preferences

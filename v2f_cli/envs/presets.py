@@ -71,6 +71,11 @@ class FrontSpec(BaseModel):
         description="The hypervolume's reference point: no better than any policy scores."
     )
     span: list[float] = Field(description="The normalising range above the reference (> 0).")
+    raw_reference: list[float] | None = Field(
+        default=None,
+        description="The reference point (raw units) of the raw hypervolume, where the "
+        "literature states its figures at another point than `reference`; None: `reference`.",
+    )
     test_weights: list[list[float]] | None = Field(
         default=None,
         description="The test preferences: weights on the normalised objectives, each on "
@@ -202,8 +207,12 @@ def all_presets() -> dict[str, EnvPreset]:
 #: normalised by the range of the policies in each table, so they compare only within it;
 #: with one, the figures of every run of the env compare.
 MO_FRONTS = {
-    # x-velocity return 0 to 5000 and energy (control cost) return -1500 to 0 map to 0-1
-    "mo-halfcheetah-v5": FrontSpec(reference=[0.0, -1500.0], span=[5000.0, 1500.0]),
+    # x-velocity return 0 to 5000 and energy (control cost) return -1500 to 0 map to 0-1;
+    # the raw hypervolume is at PGMORL's reference point (Xu et al. 2020), the one the
+    # MORL literature quotes for this task
+    "mo-halfcheetah-v5": FrontSpec(
+        reference=[0.0, -1500.0], span=[5000.0, 1500.0], raw_reference=[-100.0, -6000.0]
+    ),
 }
 
 

@@ -46,6 +46,8 @@ class FrontScale(BaseModel):
     reference: list[float]
     span: list[float]
     source: Literal["preset", "range"]
+    #: The raw hypervolume's reference point, where it is not ``reference``.
+    raw_reference: list[float] | None = None
 
 
 class FrontQuality(BaseModel):
@@ -60,8 +62,12 @@ class FrontQuality(BaseModel):
 def front_scale(preset: EnvPreset, values: np.ndarray) -> FrontScale:
     """The preset's reference and spans, or ones taken from ``values`` (n, I)."""
     if preset.front is not None:
+        front = preset.front
         return FrontScale(
-            reference=list(preset.front.reference), span=list(preset.front.span), source="preset"
+            reference=list(front.reference),
+            span=list(front.span),
+            source="preset",
+            raw_reference=None if front.raw_reference is None else list(front.raw_reference),
         )
     v = np.asarray(values, dtype=float).reshape(-1, preset.n_objectives)
     lo, hi = v.min(axis=0), v.max(axis=0)
@@ -75,9 +81,13 @@ def normalised(values: np.ndarray, scale: FrontScale) -> np.ndarray:
     return (v - np.asarray(scale.reference)) / np.asarray(scale.span)
 
 
-def raw_hypervolume(normalised_hypervolume: float, scale: FrontScale) -> float:
-    """The hypervolume in raw units against the raw reference point: z stretches each
+def raw_hypervolume(values: np.ndarray, normalised_hypervolume: float, scale: FrontScale) -> float:
+    """The hypervolume of ``values`` (n, I) in raw units: against ``raw_reference`` where
+    the scale has one, else against the raw reference point, where z stretches each
     objective by 1 / span_i, so volumes shrink by the product of the spans."""
+    if scale.raw_reference is not None:
+        v = np.asarray(values, dtype=float).reshape(-1, len(scale.raw_reference))
+        return hypervolume(v, np.asarray(scale.raw_reference))
     return float(normalised_hypervolume * np.prod(scale.span))
 
 
@@ -89,7 +99,7 @@ def front_quality(values: np.ndarray, scale: FrontScale) -> FrontQuality:
     return FrontQuality(
         policies=len(z),
         hypervolume=hv,
-        raw_hypervolume=raw_hypervolume(hv, scale),
+        raw_hypervolume=raw_hypervolume(values, hv, scale),
         expected_utility=expected_utility(z, eum_weights(n, EU_WEIGHTS, EU_SEED)),
     )
 
@@ -141,7 +151,10 @@ def scale_note(scale: FrontScale) -> str:
     ref = ", ".join(general(x) for x in scale.reference)
     span = ", ".join(general(x) for x in scale.span)
     where = "the env preset's" if scale.source == "preset" else "the range of these policies'"
+    raw_ref = scale.raw_reference or scale.reference
+    raw_at = ", ".join(general(x) for x in raw_ref)
     return (
         f"front quality on objectives normalised by {where} reference ({ref}) and spans "
-        f"({span}); expected utility over {EU_WEIGHTS} Dirichlet(1) weights, seed {EU_SEED}"
+        f"({span}); raw hypervolume at ({raw_at}); expected utility over {EU_WEIGHTS} "
+        f"Dirichlet(1) weights, seed {EU_SEED}"
     )
