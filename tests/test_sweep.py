@@ -327,3 +327,16 @@ def test_a_trial_that_crashes_names_its_last_line_and_its_log(tmp_path):
     assert crash_line(tmp_path / "missing.log") is None
     log.write_text("\n\n")
     assert crash_line(log) is None
+
+
+def test_seeds_and_steps_on_the_command_line_replace_a_files_own():
+    """`v2f sweep FILE --seeds 0 --steps N`: a screen of the file's grid, a sweep of its own."""
+    from v2f_cli.sweep.spec import load_spec, with_overrides
+
+    spec = load_spec(HERE.parent / "examples" / "table1.toml")
+    screen = with_overrides(spec, "0", 20000)
+    assert (screen.seeds, screen.steps) == ([0], 20000) and spec.seeds == [0, 1, 2]
+    assert len(screen.trials()) == len(spec.trials()) // 3 and screen.id != spec.id
+    assert with_overrides(spec, None, None).id == spec.id
+    with pytest.raises(UserError, match="seeds"):
+        with_overrides(spec, "x", None)

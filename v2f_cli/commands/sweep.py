@@ -77,8 +77,16 @@ def sweep(
             "--method", help="ALGO or ALGO:OBJECTIVE, e.g. ppo-ccs, ppo:forward (repeatable)."
         ),
     ] = None,
-    seeds: Annotated[str, typer.Option("--seeds", help="Seeds: 0-2, 0,3,5 or 4.")] = "0",
-    steps: Annotated[int | None, typer.Option("--steps", help="Steps per trial.")] = None,
+    seeds: Annotated[
+        str | None,
+        typer.Option(
+            "--seeds", help="Seeds: 0-2, 0,3,5 or 4 (default 0; with FILE: replaces its seeds)."
+        ),
+    ] = None,
+    steps: Annotated[
+        int | None,
+        typer.Option("--steps", help="Steps per trial (with FILE: replaces its steps)."),
+    ] = None,
     name: Annotated[str | None, typer.Option("--name", help="The sweep's name.")] = None,
     config: Annotated[
         str | None,
@@ -106,7 +114,7 @@ def sweep(
 ) -> None:
     """Train every (env, method, seed) of a sweep on Ray: locally, or on a cluster."""
     from v2f_cli.sweep.record import find_sweep, list_sweeps, open_or_create
-    from v2f_cli.sweep.spec import load_spec, spec_from_flags
+    from v2f_cli.sweep.spec import load_spec, spec_from_flags, with_overrides
 
     root = resolve_runs_dir(runs_dir)
     out = stdout_console()
@@ -144,9 +152,10 @@ def sweep(
                 "give a sweep file, or --env and --method, e.g. "
                 "'v2f sweep --env ant --method ppo-ccs --method ppo:forward --seeds 0-2'"
             )
-        spec = spec_from_flags(env, method, seeds, steps, name, config)
+        spec = spec_from_flags(env, method, seeds or "0", steps, name, config)
     else:
-        spec = load_spec(Path(target))
+        # a quick screen of a file's grid (fewer seeds, a smaller budget) is a new sweep
+        spec = with_overrides(load_spec(Path(target)), seeds, steps)
     _writable_runs_dir(root)
     try:
         import ray  # noqa: F401

@@ -176,6 +176,17 @@ def validate_spec(data: dict, where: str) -> SweepSpec:
     return spec
 
 
+def with_overrides(spec: SweepSpec, seeds: str | None, steps: int | None) -> SweepSpec:
+    """``spec`` with the seeds and steps given on the command line in place of its own;
+    the sweep's id follows (it digests the whole spec)."""
+    data = spec.model_dump(mode="json")
+    if seeds is not None:
+        data["seeds"] = seeds
+    if steps is not None:
+        data["steps"] = steps
+    return validate_spec(data, spec.name)
+
+
 def spec_from_flags(
     envs: list[str],
     methods: list[str],
