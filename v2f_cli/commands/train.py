@@ -18,7 +18,7 @@ from v2f_cli.commands.options import RunsDir
 from v2f_cli.config import TrainConfig, build_config, config_toml, load_config_file
 from v2f_cli.errors import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from v2f_cli.number_text import fixed, vector
-from v2f_cli.registry.run_record import RunSummary
+from v2f_cli.registry.run_record import RunSummary, Totals
 from v2f_cli.registry.runs import open_run, resolve_runs_dir, training_lock
 from v2f_cli.report.bound_text import bound_meaning, delta_max_text, delta_r_note, delta_r_text
 
@@ -64,6 +64,24 @@ def bound_rows(s: RunSummary) -> list[tuple[str, str]]:
     ]
 
 
+#: The summary's names for the purposes of the values' replays (Replays' fields).
+VALUE_REPLAYS = {"values": "segment ends", "initial": "untrained", "warm": "part-way"}
+
+
+def replays_text(totals: Totals) -> str:
+    """The replays that steer training, beside the training steps: the values handed to
+    AOLS and S (by whose they are), and the selection."""
+    steps = totals.replay_steps
+    share = f" ({100 * steps / totals.steps:.1f}% of the training steps)" if totals.steps else ""
+    counts = totals.replays
+    values = {name: getattr(counts, field).steps for field, name in VALUE_REPLAYS.items()}
+    parts = ", ".join(f"{name} {n:,}" for name, n in values.items() if n)
+    text = f"{steps:,} env steps{share}, {totals.replay_episodes:,} episodes: "
+    text += f"values {sum(values.values()):,}"
+    text += f" ({parts})" if parts else ""
+    return text + f", selection {counts.selection.steps:,}"
+
+
 def summary_table(record, folder_path) -> Table:
     from v2f_cli.learn.methods import method_of  # loaded with training, not at start-up
 
@@ -72,6 +90,8 @@ def summary_table(record, folder_path) -> Table:
     table.add_column("value")
     table.add_row("steps", f"{record.totals.steps:,}")
     table.add_row("episodes", f"{record.totals.episodes:,}")
+    if record.totals.replay_steps:
+        table.add_row("replays", replays_text(record.totals))
     if record.objective_scales:
         table.add_row("objective scales", _fmt(record.objective_scales, 4))
     s = record.summary
@@ -123,7 +143,10 @@ def train_in(folder, trainer, resumed: bool, out: Console):
     out.print(f"folder {folder.path}")
     names = trainer.preset.vocabulary.shorts
     err = Console(file=sys.stderr)
-    stop = StopFlag(lambda: err.print("stopping after this iteration (Ctrl-C again: now)"))
+    stop = StopFlag(
+        lambda: err.print("stopping after this iteration (Ctrl-C again: now)"),
+        lambda: err.print("stopping now: the replays in progress play again on --resume"),
+    )
     try:
         if out.is_terminal:
             with Live(console=out, refresh_per_second=4, transient=True) as live:

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from v2f_cli.envs.presets import EnvPreset
-from v2f_cli.learn.replays import play_policies
+from v2f_cli.learn.replays import OnEpisode, play_policies
 from v2f_cli.registry.run_record import CcsMember, CcsPolicy
 
 #: Episodes used for selection start at this seed; `v2f eval` starts at 0.
@@ -34,15 +34,19 @@ def rank_members(
     by: str,
     episodes: int,
     pixels: bool = False,
+    on_episode: OnEpisode | None = None,
 ) -> list[CcsMember]:
     """Each member with its utilities under ``preference``: of the training values,
     and, when selecting by evaluation, of ``episodes`` held-out deterministic replays
     (all members' at once, :func:`~v2f_cli.learn.replays.play_policies`); ``utility``
-    is the one the choice uses."""
+    is the one the choice uses. ``on_episode`` is told of each replayed episode."""
     replayed: list[list | None] = [None] * len(members)
     if by == "eval" and episodes > 0 and members:
         paths = [policies / f"{m.snapshot}.pt" for m in members]
-        replayed = list(play_policies(preset, paths, episodes, SELECTION_SEED, pixels=pixels))
+        played = play_policies(
+            preset, paths, episodes, SELECTION_SEED, on_episode=on_episode, pixels=pixels
+        )
+        replayed = list(played)
     ranked = []
     for m, results in zip(members, replayed, strict=True):
         training = float(preference @ np.asarray(m.raw))

@@ -2,7 +2,8 @@
 
 The run's status in run.json always says what happened: ``finished``,
 ``failed`` (with the message; the last good checkpoint stays), or
-``interrupted`` (Ctrl-C / SIGTERM: a checkpoint is saved first). A file that
+``interrupted`` (Ctrl-C / SIGTERM: a checkpoint is saved first; in a replay, at
+once: :mod:`v2f_cli.learn.stop`). A file that
 cannot be written (a full disk, an I/O error) fails the run with one message
 that names the file, the cause and the fix; ``v2f train --resume`` continues it
 once the cause is gone.
@@ -27,30 +28,12 @@ from v2f_cli.learn.device import resolve_device
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
+from v2f_cli.learn.stop import StopFlag
 from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
 from v2f_cli.registry.mcap_log import RunLogWriter, replace_log
 from v2f_cli.registry.run_record import RunSummary, Status
 from v2f_cli.registry.runs import RunFolder, create_run, shown_status
 from v2f_cli.registry.storage import remove_quietly
-
-
-class StopFlag:
-    """Ctrl-C or SIGTERM asks the loop to stop after the current iteration; a second
-    Ctrl-C stops at once (the last periodic checkpoint remains)."""
-
-    def __init__(self, on_first: Callable[[], None] | None = None):
-        self.requested = False
-        self.on_first = on_first
-
-    def __call__(self) -> bool:
-        return self.requested
-
-    def handle(self, signum, frame) -> None:
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
-        if self.on_first is not None:
-            self.on_first()
 
 
 @contextmanager
@@ -267,9 +250,7 @@ def _record(
     record.status = status
     record.error = error
     if status != "failed":  # a failed run goes on from its last checkpoint's totals
-        record.totals.steps = trainer.step
-        record.totals.iterations = trainer.iteration
-        record.totals.episodes = trainer.episodes
+        record.totals = trainer.totals(record.totals.checkpoint_at)
     if trainer.scales is not None:
         record.objective_scales = [float(x) for x in trainer.scales]
     if summary is not None:

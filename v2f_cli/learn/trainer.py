@@ -11,6 +11,12 @@ fixed weight.
 Everything the loop needs to continue exactly is in :meth:`Trainer.save_checkpoint`
 (the tensors and one :class:`~v2f_cli.learn.trainer_state.TrainerState`), so a
 resumed seeded run continues as the uninterrupted one would have.
+
+The replays that steer training (a segment's value for AOLS, the untrained and the
+part-way members' values, the selection) are env steps too: they are counted by
+purpose (:class:`~v2f_cli.registry.run_record.Replays`) into the checkpoint and
+run.json. A replay changes nothing until it is done, so a stop signal drops one at
+once (:mod:`v2f_cli.learn.stop`) and the checkpoint is of the state before it.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from __future__ import annotations
 import copy
 import time
 from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +37,7 @@ from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.learn import records as rec
 from v2f_cli.learn.device import resolve_device
-from v2f_cli.learn.episodes import run_episodes
+from v2f_cli.learn.episodes import EpisodeResult, run_episodes
 from v2f_cli.learn.gae import per_objective_gae
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.model_spec import build_network, network_spec
@@ -45,6 +52,7 @@ from v2f_cli.learn.schedule import (
 )
 from v2f_cli.learn.selection import VALUE_SEED, best_member, rank_members
 from v2f_cli.learn.snapshots import Normalizer, Policy, cpu_state, save_snapshot
+from v2f_cli.learn.stop import ReplayInterrupted, StopFlag
 from v2f_cli.learn.trainer_state import (
     TrainerState,
     WaitingPolicy,
@@ -57,6 +65,8 @@ from v2f_cli.registry.run_record import (
     CcsMember,
     CcsPolicy,
     RefinedPolicy,
+    ReplayPurpose,
+    Replays,
     RunSummary,
     Status,
     Totals,
@@ -148,6 +158,11 @@ class Trainer:
         # warm_members joining after the phases: the part-way policies measured (and
         # saved) as the warm start went on, offered to S once the phases have ended.
         self.waiting: list[WaitingPolicy] = []
+        # The last iteration trained and logged, its replays not yet played (a stop
+        # dropped them), and the replays played so far, by purpose.
+        self.replays_due = False
+        self.replay_counts = Replays()
+        self.stop = StopFlag()  # what run() is given
 
     # ---- Algorithm 3 ----------------------------------------------------------------
 
@@ -155,7 +170,22 @@ class Trainer:
         self,
         log: RunLogWriter,
         on_progress: Callable[[Progress], None] | None = None,
-        should_stop: Callable[[], bool] = lambda: False,
+        stop: StopFlag | None = None,
+    ) -> TrainResult:
+        """Train to the end, or to a stop. A stop in replays drops them, and the checkpoint
+        is of the state before them, so a resume plays them as the whole run did; before
+        the first iteration there is none to keep (its rollout is in memory only), and
+        the run starts over."""
+        self.stop = StopFlag() if stop is None else stop
+        try:
+            return self.train(log, on_progress)
+        except ReplayInterrupted:
+            if self.iteration > 0:
+                self.checkpoint_after(log)
+            return TrainResult("interrupted")
+
+    def train(
+        self, log: RunLogWriter, on_progress: Callable[[Progress], None] | None
     ) -> TrainResult:
         if self.iteration == 0:
             self.collector.start(self.cfg.seed)
@@ -170,45 +200,69 @@ class Trainer:
                     self.continue_from(self.refine_start())
                 else:
                     self.continue_from(self.schedule.start_policy(self.weight))  # --reuse
-            while self.segment_iteration < seg.iterations:
-                rollout, rollout_seconds = self.next_rollout()  # trajectories with pi_k
-                t0 = time.perf_counter()
-                adv, ret = per_objective_gae(  # per-objective GAE, once per rollout
-                    rollout.rewards,
-                    rollout.values,
-                    rollout.next_values,
-                    rollout.terminated,
-                    rollout.done,
-                    self.cfg.ppo.gamma,
-                    self.cfg.ppo.gae_lambda,
-                )
-                stats = self.update(rollout, adv, ret)  # PPO-Clip on W[i].A, critics on MSE
-                self.segment_iteration += 1
-                self.iteration += 1
-                elapsed = rollout_seconds + time.perf_counter() - t0
-                self.log_iteration(log, seg, rollout.episodes, stats, elapsed)
-                if seg.kind == "warm" and self.segment_iteration in self.warm_points(seg):
-                    self.offer_warm_policy(seg)  # S gets the warm start part-way
-                segment_done = self.segment_iteration == seg.iterations
-                if segment_done:
-                    self.end_segment(log, seg)  # AOLS receives the measured values
-                    self.segment_index += 1
-                    self.segment_iteration = 0
+            while self.replays_due or self.segment_iteration < seg.iterations:
+                # a resumed run whose replays a stop dropped plays them first
+                elapsed = None if self.replays_due else self.train_iteration(log, seg)
+                segment_done = self.end_iteration(log, seg)
                 last = self.iteration == self.cfg.iterations
                 checkpoint = last or self.iteration % self.cfg.checkpoint_every == 0
                 if checkpoint:
                     self.checkpoint_after(log)
                 else:
                     log.flush()
-                if on_progress is not None:
+                if on_progress is not None and elapsed is not None:
                     on_progress(self.progress(seg, elapsed))
-                if should_stop() and not last:
+                if self.stop() and not last:
                     if not checkpoint:
                         self.checkpoint_after(log)
                     return TrainResult("interrupted")
                 if segment_done:
                     break
         return self.finish(log)
+
+    def train_iteration(self, log: RunLogWriter, seg: Segment) -> float:
+        """One iteration: a rollout, its GAE, the update, the log; its seconds. Its
+        replays are due from here on."""
+        rollout, rollout_seconds = self.next_rollout()  # trajectories with pi_k
+        t0 = time.perf_counter()
+        adv, ret = per_objective_gae(  # per-objective GAE, once per rollout
+            rollout.rewards,
+            rollout.values,
+            rollout.next_values,
+            rollout.terminated,
+            rollout.done,
+            self.cfg.ppo.gamma,
+            self.cfg.ppo.gae_lambda,
+        )
+        stats = self.update(rollout, adv, ret)  # PPO-Clip on W[i].A, critics on MSE
+        self.segment_iteration += 1
+        self.iteration += 1
+        elapsed = rollout_seconds + time.perf_counter() - t0
+        self.log_iteration(log, seg, rollout.episodes, stats, elapsed)
+        self.replays_due = True
+        return elapsed
+
+    def end_iteration(self, log: RunLogWriter, seg: Segment) -> bool:
+        """What an iteration's replays feed: a part-way member, the segment's end. Each
+        changes the state only once its replays are done, so a stop in them leaves the
+        state as the iteration left it. Whether the segment ended."""
+        if seg.kind == "warm" and self.segment_iteration in self.warm_points(seg):
+            self.offer_warm_policy(seg)  # S gets the warm start part-way
+        segment_done = self.segment_iteration == seg.iterations
+        if segment_done:
+            self.end_segment(log, seg)  # AOLS receives the measured values
+            self.segment_index += 1
+            self.segment_iteration = 0
+        self.replays_due = False
+        return segment_done
+
+    def replaying(self, plays: bool = True) -> AbstractContextManager[None]:
+        """Around replays: a stop drops them at once (nothing, where none play)."""
+        return self.stop.replays() if plays else nullcontext()
+
+    def count_replays(self, purpose: ReplayPurpose, episodes: list[EpisodeResult]) -> None:
+        """Replays that completed: into the run's count, once (a dropped one is not)."""
+        self.replay_counts.add(purpose, len(episodes), sum(e.length for e in episodes))
 
     def start_segment(self, seg: Segment) -> np.ndarray:
         """The schedule's weight for ``seg``. Weights act on normalised objectives, so
@@ -233,20 +287,28 @@ class Trainer:
     def refine_start(self) -> str | None:
         """Rank S as the end of the run will (``select_by``) and return the best member,
         the one the refinement trains on; None when S is empty (go on as is)."""
-        self.ranking = self.rank(self.schedule.front().members)
+        ranking, played = self.rank(self.schedule.front().members)
+        self.count_replays("selection", played)
+        self.ranking = ranking
         self.refined_from = best_member(self.ranking).snapshot if self.ranking else None
         return self.refined_from
 
-    def rank(self, members: list[CcsPolicy]) -> list[CcsMember]:
-        return rank_members(
-            members,
-            self.preference,
-            self.preset,
-            self.folder.policies,
-            self.cfg.select_by,
-            self.cfg.select_episodes,
-            pixels=self.cfg.obs == "pixels",
-        )
+    def rank(self, members: list[CcsPolicy]) -> tuple[list[CcsMember], list[EpisodeResult]]:
+        """``members`` ranked for the preference, and the selection replays played (the
+        caller counts them once all of its replays are done)."""
+        played: list[EpisodeResult] = []
+        with self.replaying(bool(members) and self.cfg.select_by == "eval"):
+            ranked = rank_members(
+                members,
+                self.preference,
+                self.preset,
+                self.folder.policies,
+                self.cfg.select_by,
+                self.cfg.select_episodes,
+                pixels=self.cfg.obs == "pixels",
+                on_episode=lambda _, episode: played.append(episode),
+            )
+        return ranked, played
 
     @property
     def segments(self) -> list[Segment]:
@@ -352,7 +414,7 @@ class Trainer:
         replays = self.cfg.value_by == "eval" and method_of(self.cfg.algo).has_ccs
         return replays and seg.kind != "refine"
 
-    def replayed_value(self) -> np.ndarray:
+    def replayed_value(self, purpose: ReplayPurpose) -> np.ndarray:
         """Mean raw returns of ``value_episodes`` deterministic replays of the policy as
         it is, on seeds from ``VALUE_SEED``: what ``v2f eval`` gives its snapshot there.
         The training episodes carry the exploration noise, which costs some objectives
@@ -364,7 +426,9 @@ class Trainer:
         if obs_norm is not None:
             obs_norm.freeze()
         policy = Policy(model, obs_norm, {"network": self.network})
-        episodes = run_episodes(self.preset, policy, self.cfg.value_episodes, VALUE_SEED)
+        with self.replaying():
+            episodes = run_episodes(self.preset, policy, self.cfg.value_episodes, VALUE_SEED)
+        self.count_replays(purpose, episodes)
         return np.mean([e.returns for e in episodes], axis=0)
 
     def offer_initial_policy(self) -> None:
@@ -375,7 +439,7 @@ class Trainer:
         It is measured after the first rollout, which fixes the scales its value is
         normalised by; that rollout has already moved the observation statistics, and
         the snapshot keeps them, so it replays as measured. It explores no weight."""
-        raw, value = self.measure_policy()
+        raw, value = self.measure_policy("initial")
         result = self.schedule.add_member(INITIAL_SNAPSHOT, raw, value, None)
         if result is not None and result.snapshot is not None:
             self.save_policy(INITIAL_SNAPSHOT, raw, value, "eval", trained=False)
@@ -391,7 +455,9 @@ class Trainer:
         selected return). Its replays play a copy, so the training goes on as if nothing
         had been measured."""
         name = warm_snapshot(self.warm_points(seg).index(self.segment_iteration) + 1)
-        raw, value = self.measure_policy()
+        if any(policy.name == name for policy in self.waiting):
+            return  # measured before a stop dropped the segment end's replays that followed
+        raw, value = self.measure_policy("warm")
         self.save_policy(name, raw, value, "eval")
         self.waiting.append(WaitingPolicy(name=name, raw=raw.tolist(), weight=self.weight.tolist()))
 
@@ -435,16 +501,16 @@ class Trainer:
             )
         self.waiting = []
 
-    def measure_policy(self) -> tuple[np.ndarray, np.ndarray]:
+    def measure_policy(self, purpose: ReplayPurpose) -> tuple[np.ndarray, np.ndarray]:
         """The policy as it is, by replays: raw values and normalised ones."""
-        raw = self.replayed_value()
+        raw = self.replayed_value(purpose)
         return raw, raw / self.fixed_scales
 
     def end_segment(self, log: RunLogWriter, seg: Segment) -> None:
         training = self.measured_value()
-        self.segment_episodes = []
         measured_by = "eval" if self.replays_values(seg) else "training"
-        raw = self.replayed_value() if measured_by == "eval" else training
+        raw = self.replayed_value("values") if measured_by == "eval" else training
+        self.segment_episodes = []  # after the replays: a stop in them leaves it whole
         if raw is None:  # no episode ended in the segment: nothing was measured
             return
         value = raw / self.fixed_scales
@@ -518,12 +584,20 @@ class Trainer:
     # ---- the end: final policy and the selected one ----------------------------------
 
     def finish(self, log: RunLogWriter) -> TrainResult:
+        """The final policy, S ranked, the selected policy. A stop in the selection's
+        replays leaves the state as after ``end_phases``: a resume comes back here."""
         self.end_phases(log)  # without a refinement, they end here
         final_raw = self.measured_value()
         self.save_policy("final", final_raw, None)
         front = self.schedule.front()
-        ranked = self.ranking if self.ranking is not None else self.rank(front.members)
-        refined = self.refined_policy(final_raw) if self.ranking is not None else None
+        played: list[EpisodeResult] = []
+        refined: RefinedPolicy | None = None
+        if self.ranking is None:
+            ranked, played = self.rank(front.members)
+        else:  # S was ranked as the refinement began; the refined policy is ranked now
+            ranked = self.ranking
+            refined, played = self.refined_policy(final_raw)
+        self.count_replays("selection", played)
         selected = best_member(ranked).snapshot if ranked else "final"
         if refined is not None and (not ranked or refined.utility > best_member(ranked).utility):
             selected = refined.snapshot
@@ -541,16 +615,20 @@ class Trainer:
         )
         return TrainResult("finished", summary)
 
-    def refined_policy(self, raw: np.ndarray | None) -> RefinedPolicy | None:
+    def refined_policy(
+        self, raw: np.ndarray | None
+    ) -> tuple[RefinedPolicy | None, list[EpisodeResult]]:
         """The final policy of a refinement, ranked by the rule S was ranked by (the same
-        held-out replays), so the two can be compared; None if no episode measured it."""
+        held-out replays), so the two can be compared; None if no episode measured it.
+        And the replays played."""
         if raw is None:
-            return None
+            return None, []
         member = CcsPolicy(snapshot="final", raw=raw.tolist(), weight=self.weight.tolist())
-        (ranked,) = self.rank([member])
+        (ranked,), played = self.rank([member])
         steps = sum(s.iterations for s in self.segments if s.kind == "refine")
         steps *= self.cfg.batch_size
-        return RefinedPolicy(**ranked.model_dump(), start=self.refined_from, steps=steps)
+        refined = RefinedPolicy(**ranked.model_dump(), start=self.refined_from, steps=steps)
+        return refined, played
 
     def close(self) -> None:
         """Release the environments."""
@@ -595,6 +673,8 @@ class Trainer:
             ranking=self.ranking,
             refined_from=self.refined_from,
             waiting=self.waiting,
+            replays_due=self.replays_due,
+            replays=self.replay_counts,
         )
 
     def record_progress(self) -> None:
@@ -603,13 +683,20 @@ class Trainer:
         if not self.folder.record_path.is_file():
             return
         record = self.folder.load()
-        record.totals = Totals(
+        record.totals = self.totals(checkpoint_at=now_iso())
+        self.folder.save(record)
+
+    def totals(self, checkpoint_at: str | None) -> Totals:
+        """How far the run got: its training and its replays."""
+        return Totals(
             steps=self.step,
             iterations=self.iteration,
             episodes=self.episodes,
-            checkpoint_at=now_iso(),
+            replay_steps=self.replay_counts.steps,
+            replay_episodes=self.replay_counts.episodes,
+            replays=self.replay_counts.model_copy(deep=True),
+            checkpoint_at=checkpoint_at,
         )
-        self.folder.save(record)
 
     def restore(self) -> None:
         tensors, state = load_trainer_checkpoint(self.folder.last_checkpoint)
@@ -638,3 +725,5 @@ class Trainer:
         self.ranking = state.ranking
         self.refined_from = state.refined_from
         self.waiting = state.waiting
+        self.replays_due = state.replays_due
+        self.replay_counts = state.replays

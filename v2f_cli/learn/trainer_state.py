@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from v2f_cli.errors import UserError
 from v2f_cli.registry.checkpoints import load_checkpoint, save_checkpoint
-from v2f_cli.registry.run_record import CcsMember
+from v2f_cli.registry.run_record import CcsMember, Replays
 from v2f_cli.registry.schema import CHECKPOINT
 
 
@@ -52,6 +52,10 @@ class TrainerState(BaseModel):
     ranking: list[CcsMember] | None
     refined_from: str | None
     waiting: list[WaitingPolicy]
+    # the last iteration has trained and logged, but its replays (a part-way member,
+    # the segment's end) are still to play: a stop dropped them, a resume plays them
+    replays_due: bool
+    replays: Replays  # the replays played so far, by purpose
 
 
 def save_trainer_checkpoint(path: Path, tensors: dict[str, Any], state: TrainerState) -> None:

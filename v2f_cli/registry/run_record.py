@@ -32,12 +32,70 @@ def collect_versions() -> dict[str, str]:
     return versions
 
 
+ReplayPurpose = Literal["values", "initial", "warm", "selection"]
+
+
+class ReplayCount(BaseModel):
+    """Deterministic replay episodes played for one purpose, and their env steps."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    episodes: int = 0
+    steps: int = 0
+
+
+class Replays(BaseModel):
+    """The replays that steer training, by purpose: env steps the run pays beside its
+    training steps. Counted as each replay completes; a replay a stop cut short is
+    redone on resume and counted once, so a resumed run counts as an uninterrupted one."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    values: ReplayCount = Field(
+        default_factory=ReplayCount,
+        description="The segment ends' values handed to AOLS (value_by = eval).",
+    )
+    initial: ReplayCount = Field(
+        default_factory=ReplayCount, description="The untrained policy's value (initial_member)."
+    )
+    warm: ReplayCount = Field(
+        default_factory=ReplayCount,
+        description="The warm start's part-way members' values (warm_members).",
+    )
+    selection: ReplayCount = Field(
+        default_factory=ReplayCount,
+        description="Ranking S and the refined policy for --prefer (select_episodes each).",
+    )
+
+    def add(self, purpose: ReplayPurpose, episodes: int, steps: int) -> None:
+        count = getattr(self, purpose)
+        count.episodes += episodes
+        count.steps += steps
+
+    @property
+    def counts(self) -> list[ReplayCount]:
+        return [self.values, self.initial, self.warm, self.selection]
+
+    @property
+    def steps(self) -> int:
+        return sum(c.steps for c in self.counts)
+
+    @property
+    def episodes(self) -> int:
+        return sum(c.episodes for c in self.counts)
+
+
 class Totals(BaseModel):
     """How far training got: written at every checkpoint and at the end."""
 
     steps: int = 0
     iterations: int = 0
     episodes: int = 0
+    replay_steps: int = Field(
+        0, description="Env steps of the replays that steer training (replays.*), in all."
+    )
+    replay_episodes: int = Field(0, description="Their episodes, in all.")
+    replays: Replays = Field(default_factory=Replays)
     checkpoint_at: str | None = Field(None, description="When the last checkpoint was written.")
 
 
