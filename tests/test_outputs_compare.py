@@ -17,6 +17,8 @@ from v2f_cli.cli import app
 from v2f_cli.registry.runs import RunFolder
 
 runner = CliRunner()
+#: The cost rows under the front's: env steps per run.
+COST = ["training steps", "replay steps"]
 
 
 def compare(*args, fmt="json"):
@@ -68,7 +70,7 @@ def test_every_format_carries_the_same_numbers(runs):
     every = list(csv.DictReader(io.StringIO(compare(fmt="csv"))))
     rows = [r for r in every if r["objective"] in data["rows"]]
     assert len(rows) == len(data["rows"]) * len(data["columns"])
-    front_rows = [r for r in every if r["objective"] not in data["rows"]]
+    front_rows = [r for r in every if r["objective"] not in [*data["rows"], *COST]]
     assert len(front_rows) == 5 * len(data["columns"])
     for r in front_rows:
         front = next(c for c in data["columns"] if c["label"] == r["label"])["front"]
@@ -98,6 +100,7 @@ def test_every_format_carries_the_same_numbers(runs):
         "hypervolume, union",
         "expected utility, union",
         "policies, union",
+        *COST,
     ]
     for line, (i, row) in zip(md[2 : 2 + n_rows], enumerate(data["rows"]), strict=True):
         cells = [c.strip() for c in line.strip("|").split("|")]
@@ -241,3 +244,28 @@ def test_a_sweep_over_several_envs_is_compared_one_env_at_a_time(runs):
     assert data["env"] == "toy" and [r["run"] for c in data["columns"] for r in c["runs"]] == [ccs]
     missing = runner.invoke(app, ["compare", "--sweep", record.id, "--env", "reacher"])
     assert "no finished trial on reacher (it has toy, toy3)" in one_error_line(missing)
+
+
+def test_each_column_states_its_training_and_replay_steps_in_every_format(runs):
+    root, ccs, ppo = runs
+    data = json.loads(compare())
+    totals = {r: json.loads((root / r / "run.json").read_text())["totals"] for r in (ccs, ppo)}
+    cost = {c["label"]: c["cost"] for c in data["columns"]}
+    for label, run in (("PPO_CCS", ccs), ("PPO (R1)", ppo)):
+        assert cost[label]["training_steps"] == totals[run]["steps"]
+        assert cost[label]["replay_steps"] == totals[run]["replay_steps"]
+    ccs_cost = cost["PPO_CCS"]
+    assert ccs_cost["replay_steps"] > 0 and cost["PPO (R1)"]["replay_steps"] == 0
+    assert ccs_cost["replay_share"] == ccs_cost["replay_steps"] / ccs_cost["training_steps"]
+    lines = list(csv.DictReader(io.StringIO(compare(fmt="csv"))))
+    for r in (line for line in lines if line["objective"] in COST):
+        key = "training_steps" if r["objective"] == "training steps" else "replay_steps"
+        assert float(r["mean"]) == cost[r["label"]][key] and r["std"] == ""
+    assert sum(1 for line in lines if line["objective"] in COST) == 2 * len(data["columns"])
+    share = f"{100 * ccs_cost['replay_share']:.1f}%"
+    replays = f"{ccs_cost['replay_steps']:,.0f} ({share})"
+    md = {line.split("|")[1].strip(): line for line in compare(fmt="markdown").splitlines()}
+    assert md["replay steps"].rstrip(" |").endswith(replays)  # PPO_CCS is the last column
+    assert f"| {ccs_cost['training_steps']:,.0f} |" in md["training steps"]
+    assert replays.replace("%", r"\%") in compare(fmt="latex")
+    assert "replay steps" in compare(fmt="table")

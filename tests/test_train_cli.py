@@ -1,5 +1,6 @@
 """`v2f train` as a user meets it: bad input is one line and exit 2 and touches
-nothing; SIGTERM saves a checkpoint and exits 130; --resume finishes the run."""
+nothing; SIGTERM saves a checkpoint and exits 130, at once in the replays; --resume
+finishes the run."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 import tomllib
 
 import pytest
@@ -192,3 +194,46 @@ def test_sigterm_checkpoints_exits_130_and_resume_finishes(tmp_path):
     assert proc.returncode == 130
     done = int(first.split()[1].split("/")[0])
     assert done > record["totals"]["iterations"] >= 3
+
+
+def test_sigterm_in_the_selection_replays_stops_at_once_and_resume_finishes(tmp_path):
+    """After the last iteration a run only replays (the selection: ~40,000 steps here,
+    seconds of them); SIGTERM there stops it within a few seconds with the resume line,
+    the replays dropped and not counted, and --resume plays and counts them once."""
+    env = dict(os.environ, V2F_RUNS_DIR=str(tmp_path / "runs"))
+    settings = TINY | {"steps": 1024, "select_episodes": 5000}
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps({k: v for k, v in settings.items() if k != "env"}))
+    cmd = [sys.executable, "-m", "v2f_cli", "train", "toy", "--config", str(cfg)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith("iter 8/8"):
+            break
+    time.sleep(0.5)  # into the replays
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    took = time.monotonic() - sent
+    assert proc.returncode == 130, err
+    assert took < 4, took
+    assert "stopping now" in err and "continue with: v2f train --resume" in out
+    (run,) = list((tmp_path / "runs").iterdir())
+    record = json.loads((run / "run.json").read_text())
+    assert record["status"] == "interrupted" and record["totals"]["iterations"] == 8
+    assert record["totals"]["replay_steps"] == 0  # value_by = training: the selection only
+    resumed = subprocess.run(
+        [sys.executable, "-m", "v2f_cli", "train", "--resume", str(run)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    record = json.loads((run / "run.json").read_text())
+    assert record["status"] == "finished"
+    members = len(record["summary"]["ccs"])
+    assert record["totals"]["replays"]["selection"] == {
+        "episodes": members * 5000,
+        "steps": members * 5000 * 8,  # the toy task's episodes: its horizon, 8 steps
+    }

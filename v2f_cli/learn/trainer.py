@@ -243,9 +243,10 @@ class Trainer:
         return elapsed
 
     def end_iteration(self, log: RunLogWriter, seg: Segment) -> bool:
-        """What an iteration's replays feed: a part-way member, the segment's end. Each
-        changes the state only once its replays are done, so a stop in them leaves the
-        state as the iteration left it. Whether the segment ended."""
+        """What an iteration's replays feed: a part-way member or the segment's end (never
+        both: the part-way points come before the warm start's end). Either changes the
+        state only once its replays are done, so a stop in them leaves the state as the
+        iteration left it. Whether the segment ended."""
         if seg.kind == "warm" and self.segment_iteration in self.warm_points(seg):
             self.offer_warm_policy(seg)  # S gets the warm start part-way
         segment_done = self.segment_iteration == seg.iterations
@@ -455,8 +456,6 @@ class Trainer:
         selected return). Its replays play a copy, so the training goes on as if nothing
         had been measured."""
         name = warm_snapshot(self.warm_points(seg).index(self.segment_iteration) + 1)
-        if any(policy.name == name for policy in self.waiting):
-            return  # measured before a stop dropped the segment end's replays that followed
         raw, value = self.measure_policy("warm")
         self.save_policy(name, raw, value, "eval")
         self.waiting.append(WaitingPolicy(name=name, raw=raw.tolist(), weight=self.weight.tolist()))

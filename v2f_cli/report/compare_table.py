@@ -217,6 +217,15 @@ class ColumnFront(BaseModel):
     union: FrontQuality
 
 
+class ColumnCost(BaseModel):
+    """What a column's runs cost in env steps, mean over its runs (run.json's totals):
+    training, and the replays that steer it (values for AOLS and S, the selection)."""
+
+    training_steps: float
+    replay_steps: float
+    replay_share: float  # replay_steps / training_steps
+
+
 class ComparisonColumn(BaseModel):
     """One method label: mean ± std per row over the pooled episodes of its runs."""
 
@@ -227,6 +236,7 @@ class ComparisonColumn(BaseModel):
     mean: list[float]
     std: list[float]
     front: ColumnFront
+    cost: ColumnCost
 
 
 class Comparison(BaseModel):
@@ -250,6 +260,16 @@ def column_front(group: list[RunEval], scale: FrontScale) -> ColumnFront:
         expected_utility_mean=float(eu.mean()),
         expected_utility_std=float(eu.std()),
         union=front_quality(union, scale),
+    )
+
+
+def column_cost(group: list[RunEval]) -> ColumnCost:
+    training = float(np.mean([g.record.totals.steps for g in group]))
+    replays = float(np.mean([g.record.totals.replay_steps for g in group]))
+    return ColumnCost(
+        training_steps=training,
+        replay_steps=replays,
+        replay_share=replays / training if training else 0.0,
     )
 
 
@@ -290,6 +310,7 @@ def compare_data(evals: list[RunEval], preset: EnvPreset) -> Comparison:
                 mean=[c[0] for c in cells],
                 std=[c[1] for c in cells],
                 front=column_front(group, scale),
+                cost=column_cost(group),
             )
         )
     return Comparison(env=evals[0].record.env, rows=rows, columns=columns, front_scale=scale)
@@ -331,6 +352,34 @@ FRONT_CAPTION = (
 )
 
 
+#: The cost rows under the front's: (name, cell of a column), env steps per run.
+COST_ROWS = (
+    ("training steps", lambda c: f"{c.cost.training_steps:,.0f}"),
+    (
+        "replay steps",
+        lambda c: f"{c.cost.replay_steps:,.0f} ({100 * c.cost.replay_share:.1f}%)",
+    ),
+)
+COST_CAPTION = (
+    "steps: env steps per run, mean over a column's runs, of training and of the replays "
+    "that steer it (the values handed to AOLS and S, the selection), with their share of "
+    "the training steps"
+)
+
+
+def _cost_rows(data: Comparison) -> list[tuple[str, list[str]]]:
+    return [(name, [cell(c) for c in data.columns]) for name, cell in COST_ROWS]
+
+
+def _cost_csv(data: Comparison) -> list[list[object]]:
+    """One line per (cost, label): the mean over runs, full precision; std empty."""
+    lines: list[list[object]] = []
+    for c in data.columns:
+        lines.append(["training steps", c.label, repr(c.cost.training_steps), "", c.n_runs, ""])
+        lines.append(["replay steps", c.label, repr(c.cost.replay_steps), "", c.n_runs, ""])
+    return lines
+
+
 # ---------------------------------------------------------------- the formats
 
 
@@ -344,9 +393,13 @@ def compare_table(data: Comparison) -> Table:
     table.add_section()
     for name, cell in FRONT_ROWS:
         table.add_row(name, *(cell(col) for col in data.columns))
+    table.add_section()
+    for name, cells in _cost_rows(data):
+        table.add_row(name, *cells)
     table.caption = (
         "mean ± std (population) over evaluation episodes of undiscounted raw returns, "
-        f"pooled over the runs of a column; {FRONT_CAPTION}; {scale_note(data.front_scale)}"
+        f"pooled over the runs of a column; {FRONT_CAPTION}; {scale_note(data.front_scale)}; "
+        f"{COST_CAPTION}"
     )
     return table
 
@@ -363,6 +416,7 @@ def to_markdown(data: Comparison) -> str:
         lines.append(f"| {esc(row)} | " + " | ".join(_cell(c, i) for c in data.columns) + " |")
     for name, cell in FRONT_ROWS:
         lines.append(f"| {name} | " + " | ".join(cell(c) for c in data.columns) + " |")
+    lines += [f"| {name} | " + " | ".join(cells) + " |" for name, cells in _cost_rows(data)]
     return "\n".join(lines) + "\n"
 
 
@@ -393,12 +447,16 @@ def to_latex(data: Comparison) -> str:
     for name, cell in FRONT_ROWS:
         cells = [f"${cell(c).replace('±', chr(92) + 'pm')}$" for c in cols]
         out.append(latex_escape(name) + " & " + " & ".join(cells) + r" \\")
+    out.append(r"\midrule")
+    for name, cost_cells in _cost_rows(data):
+        out.append(latex_escape(name) + " & " + " & ".join(map(latex_escape, cost_cells)) + r" \\")
     out += [
         r"\bottomrule",
         r"\end{tabular}",
         f"\\caption{{Mean $\\pm$ std of undiscounted returns on {latex_escape(data.env)}, "
         "selected policy of each run; front quality (hypervolume, expected utility) of "
-        "each run's evaluated policies, mean $\\pm$ std over runs, and of their union.}",
+        "each run's evaluated policies, mean $\\pm$ std over runs, and of their union; "
+        "env steps per run of training and of the replays that steer it, mean over runs.}",
         r"\end{table}",
     ]
     return "\n".join(out) + "\n"
@@ -410,7 +468,8 @@ CSV_FIELDS = ["objective", "label", "mean", "std", "n_runs", "n_episodes"]
 def to_csv(data: Comparison) -> str:
     """Long format: one line per (objective, label), full precision; then the front
     quality, one line per (figure, label): mean and std over runs, and the union's value
-    (its std empty); n_episodes is empty on those lines."""
+    (its std empty); then the env steps per run (:func:`_cost_csv`); n_episodes is empty
+    on those lines."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_FIELDS)
@@ -430,4 +489,5 @@ def to_csv(data: Comparison) -> str:
             ("policies, union", str(f.union.policies), ""),
         ]
         writer.writerows([name, c.label, mean, std, c.n_runs, ""] for name, mean, std in rows)
+    writer.writerows(_cost_csv(data))
     return buf.getvalue()
