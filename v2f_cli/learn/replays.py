@@ -93,8 +93,9 @@ def play_policies(
                 on_policy(i, results[-1])
         return results
     # spawn, not fork: a forked child inherits torch's thread pools in whatever state.
-    # The workers ignore Ctrl-C: this process decides (a training run finishes its
-    # replays and stops; a command stops and keeps what is already cached).
+    # The workers ignore Ctrl-C: this process decides (a training run drops its
+    # replays and plays them again on resume; a command stops and keeps what is
+    # already cached).
     pool = ProcessPoolExecutor(
         workers, mp_context=mp.get_context("spawn"), initializer=_ignore_interrupts
     )
