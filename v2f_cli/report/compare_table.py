@@ -244,6 +244,15 @@ class ColumnPreferences(BaseModel):
     loss_mean: float
 
 
+class ColumnCost(BaseModel):
+    """What a column's runs cost in env steps, mean over its runs (run.json's totals):
+    training, and the replays that steer it (values for AOLS and S, the selection)."""
+
+    training_steps: float
+    replay_steps: float
+    replay_share: float  # replay_steps / training_steps
+
+
 class ComparisonColumn(BaseModel):
     """One method label: mean ± std per row over the pooled episodes of its runs."""
 
@@ -255,6 +264,7 @@ class ComparisonColumn(BaseModel):
     std: list[float]
     front: ColumnFront
     preferences: ColumnPreferences | None = None
+    cost: ColumnCost
 
 
 class Comparison(BaseModel):
@@ -282,6 +292,16 @@ def column_front(group: list[RunEval], scale: FrontScale) -> ColumnFront:
         expected_utility_mean=float(eu.mean()),
         expected_utility_std=float(eu.std()),
         union=front_quality(union, scale),
+    )
+
+
+def column_cost(group: list[RunEval]) -> ColumnCost:
+    training = float(np.mean([g.record.totals.steps for g in group]))
+    replays = float(np.mean([g.record.totals.replay_steps for g in group]))
+    return ColumnCost(
+        training_steps=training,
+        replay_steps=replays,
+        replay_share=replays / training if training else 0.0,
     )
 
 
@@ -322,6 +342,7 @@ def compare_data(evals: list[RunEval], preset: EnvPreset) -> Comparison:
                 mean=[c[0] for c in cells],
                 std=[c[1] for c in cells],
                 front=column_front(group, scale),
+                cost=column_cost(group),
             )
         )
     data = Comparison(env=evals[0].record.env, rows=rows, columns=columns, front_scale=scale)
@@ -466,6 +487,34 @@ FRONT_CAPTION = (
 )
 
 
+#: The cost rows under the front's: (name, cell of a column), env steps per run.
+COST_ROWS = (
+    ("training steps", lambda c: f"{c.cost.training_steps:,.0f}"),
+    (
+        "replay steps",
+        lambda c: f"{c.cost.replay_steps:,.0f} ({100 * c.cost.replay_share:.1f}%)",
+    ),
+)
+COST_CAPTION = (
+    "steps: env steps per run, mean over a column's runs, of training and of the replays "
+    "that steer it (the values handed to AOLS and S, the selection), with their share of "
+    "the training steps"
+)
+
+
+def _cost_rows(data: Comparison) -> list[tuple[str, list[str]]]:
+    return [(name, [cell(c) for c in data.columns]) for name, cell in COST_ROWS]
+
+
+def _cost_csv(data: Comparison) -> list[list[object]]:
+    """One line per (cost, label): the mean over runs, full precision; std empty."""
+    lines: list[list[object]] = []
+    for c in data.columns:
+        lines.append(["training steps", c.label, repr(c.cost.training_steps), "", c.n_runs, ""])
+        lines.append(["replay steps", c.label, repr(c.cost.replay_steps), "", c.n_runs, ""])
+    return lines
+
+
 # ---------------------------------------------------------------- the formats
 
 
@@ -480,10 +529,13 @@ def compare_table(data: Comparison) -> Table:
     for name, cell in FRONT_ROWS:
         table.add_row(name, *(cell(col) for col in data.columns))
     add_preference_rows(table, data)
+    table.add_section()
+    for name, cells in _cost_rows(data):
+        table.add_row(name, *cells)
     table.caption = (
         "mean ± std (population) over evaluation episodes of undiscounted raw returns, "
         f"pooled over the runs of a column; {FRONT_CAPTION}; {scale_note(data.front_scale)}; "
-        f"{preference_note(data)}"
+        f"{preference_note(data)}; {COST_CAPTION}"
     )
     return table
 
@@ -511,6 +563,7 @@ def to_markdown(data: Comparison) -> str:
         lines.append(f"| {name} | " + " | ".join(cell(c) for c in data.columns) + " |")
     for name, cells in preference_rows(data):
         lines.append(f"| {esc(name)} | " + " | ".join(cells) + " |")
+    lines += [f"| {name} | " + " | ".join(cells) + " |" for name, cells in _cost_rows(data)]
     return "\n".join(lines) + "\n"
 
 
@@ -542,6 +595,9 @@ def to_latex(data: Comparison) -> str:
         cells = [f"${cell(c).replace('±', chr(92) + 'pm')}$" for c in cols]
         out.append(latex_escape(name) + " & " + " & ".join(cells) + r" \\")
     out += preference_latex_rows(data)
+    out.append(r"\midrule")
+    for name, cost_cells in _cost_rows(data):
+        out.append(latex_escape(name) + " & " + " & ".join(map(latex_escape, cost_cells)) + r" \\")
     out += [
         r"\bottomrule",
         r"\end{tabular}",
@@ -549,7 +605,8 @@ def to_latex(data: Comparison) -> str:
         "selected policy of each run; front quality (hypervolume, expected utility) of "
         "each run's evaluated policies, mean $\\pm$ std over runs, and of their union; "
         "raw hypervolume in raw units against the reference point; "
-        f"{latex_escape(preference_note(data))}.}}",
+        f"{latex_escape(preference_note(data))}; "
+        "env steps per run of training and of the replays that steer it, mean over runs.}",
         r"\end{table}",
     ]
     return "\n".join(out) + "\n"
@@ -572,7 +629,8 @@ CSV_FIELDS = ["objective", "label", "mean", "std", "n_runs", "n_episodes"]
 def to_csv(data: Comparison) -> str:
     """Long format: one line per (objective, label), full precision; then the front
     quality, one line per (figure, label): mean and std over runs, and the union's value
-    (its std empty); n_episodes is empty on those lines."""
+    (its std empty); then the env steps per run (:func:`_cost_csv`); n_episodes is empty
+    on those lines."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_FIELDS)
@@ -595,4 +653,5 @@ def to_csv(data: Comparison) -> str:
         ]
         writer.writerows([name, c.label, mean, std, c.n_runs, ""] for name, mean, std in rows)
     writer.writerows(preference_csv_rows(data))
+    writer.writerows(_cost_csv(data))
     return buf.getvalue()
