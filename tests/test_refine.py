@@ -34,9 +34,15 @@ def test_the_refinement_is_a_last_segment_of_its_share():
         ("refine", 2, None, 4),
     ]
     assert sum(s.iterations for s in segments) == 16
-    # a tiny share still gets an iteration, and AOLS always keeps one
+    # a tiny share still gets an iteration, and every phase keeps one: of 4 iterations,
+    # 0.99 rounds to all 4, and the refinement yields the phases their 2
     assert plan_segments(16, [0, 1], [1, 1], 2, 0.01)[-1].iterations == 1
-    assert sum(s.kind == "phase" for s in plan_segments(4, [0, 1], [1, 1], 2, 0.99)) == 1
+    nearly_all = plan_segments(4, [0, 1], [1, 1], 2, 0.99)
+    assert [(s.kind, s.objective, s.iterations) for s in nearly_all] == [
+        ("phase", 0, 1),
+        ("phase", 1, 1),
+        ("refine", None, 2),
+    ]
     assert all(s.kind == "phase" for s in plan_segments(16, [0, 1], [1, 1], 2))
 
 

@@ -41,10 +41,15 @@ def test_the_warm_start_is_a_first_segment_of_its_share():
         ("phase", 2, 2),
         ("refine", 3, 4),
     ]
-    # a tiny share still gets an iteration, and the phases always keep one
+    # a tiny share still gets an iteration, and every phase keeps one: of 4 iterations,
+    # 0.99 rounds to all 4, and the warm start yields the phases their 2
     assert plan_segments(16, [0, 1], [1, 1], 2, warm_share=0.01)[0].iterations == 1
     nearly_all = plan_segments(4, [0, 1], [1, 1], 2, warm_share=0.99)
-    assert sum(s.kind == "phase" for s in nearly_all) == 1
+    assert [(s.kind, s.objective, s.iterations) for s in nearly_all] == [
+        ("warm", None, 2),
+        ("phase", 0, 1),
+        ("phase", 1, 1),
+    ]
     assert all(s.kind == "phase" for s in plan_segments(16, [0, 1], [1, 1], 2))
 
 

@@ -13,7 +13,13 @@ from v2f_cli.config import TrainConfig, build_config
 from v2f_cli.envs.preference import is_weight_list, objective_preference, preference_weights
 from v2f_cli.envs.presets import EnvPreset
 from v2f_cli.errors import UserError
-from v2f_cli.learn.schedule import AolsSchedule, FixedWeight, WeightSchedule, plan_segments
+from v2f_cli.learn.schedule import (
+    AolsSchedule,
+    FixedWeight,
+    WeightSchedule,
+    plan_segments,
+    smallest_plan,
+)
 from v2f_cli.number_text import general
 
 
@@ -97,6 +103,7 @@ class PPOCCS:
             raise UserError(
                 f"phase_shares has {len(cfg.phase_shares)} entries for {len(order)} phases"
             )
+        _check_budget(cfg, len(order))
 
     def schedule(self, cfg: TrainConfig, preset: EnvPreset) -> AolsSchedule:
         names = cfg.phase_order or preset.objective_names
@@ -118,6 +125,27 @@ class PPOCCS:
             cfg.reuse,
             preference_weights(preset, cfg.prefer),
         )
+
+
+def _check_budget(cfg: TrainConfig, phases: int) -> None:
+    """Refuse a budget too small to give every phase a segment (``plan_segments``), naming
+    the smallest that works: that many iterations' worth of steps at this shape."""
+    need = smallest_plan(phases, cfg.warm_share, cfg.refine_share)
+    if cfg.iterations >= need:
+        return
+    parts = [_count(phases, "phase")]
+    parts += ["a warm start"] * (cfg.warm_share > 0) + ["a refinement"] * (cfg.refine_share > 0)
+    needs = ", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]
+    shape = f"on {cfg.env} at --envs {cfg.num_envs} --num-steps {cfg.num_steps}"
+    raise UserError(
+        f"--steps {cfg.steps} is too small for PPO_CCS {shape} "
+        f"({_count(cfg.iterations, 'iteration')}; {needs} need {need}, one each): "
+        f"the smallest budget that works is --steps {need * cfg.batch_size}"
+    )
+
+
+def _count(n: int, thing: str) -> str:
+    return f"{n} {thing}" + ("" if n == 1 else "s")
 
 
 #: PPO_CCS at today's defaults, which a label leaves unsaid.

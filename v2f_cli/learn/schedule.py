@@ -160,13 +160,34 @@ def split_evenly(total: int, parts: int) -> list[int]:
 
 
 def phase_iterations(total: int, shares: list[float]) -> list[int]:
-    """Iterations per phase in proportion to ``shares`` (largest remainders get the rest)."""
+    """Iterations per phase in proportion to ``shares`` (largest remainders get the rest),
+    none below one: a phase whose proportional part is under one iteration gets exactly
+    one, and the other phases share what is left in proportion. Where every part is at
+    least one, this is plain proportional rounding. Needs ``total >= len(shares)``."""
+    if total < len(shares):
+        raise ValueError(f"{total} iterations cannot give {len(shares)} phases one each")
+    counts = np.zeros(len(shares), dtype=int)
+    free = np.ones(len(shares), dtype=bool)  # the phases still shared in proportion
     shares_arr = np.asarray(shares, dtype=float)
-    exact = total * shares_arr / shares_arr.sum()
-    counts = np.floor(exact).astype(int)
-    order = np.argsort(-(exact - counts), kind="stable")
+    while True:
+        left = total - int(counts[~free].sum())
+        exact = np.where(free, left * shares_arr / shares_arr[free].sum(), 0.0)
+        under = free & (exact < 1)
+        if not under.any():
+            break
+        counts[under] = 1
+        free &= ~under
+    counts[free] = np.floor(exact[free]).astype(int)
+    remainders = np.where(free, exact - counts, -1.0)
+    order = np.argsort(-remainders, kind="stable")
     counts[order[: total - counts.sum()]] += 1
     return counts.tolist()
+
+
+def smallest_plan(phases: int, warm_share: float = 0.0, refine_share: float = 0.0) -> int:
+    """The fewest iterations :func:`plan_segments` can plan: one per phase, and one for
+    each positive share (the warm start, the refinement)."""
+    return phases + (warm_share > 0) + (refine_share > 0)
 
 
 def plan_segments(
@@ -178,12 +199,24 @@ def plan_segments(
     warm_share: float = 0.0,
 ) -> list[Segment]:
     """The warm-start segment (``warm_share`` of the iterations), the phases' segments in
-    ``order``, then the refinement segment (``refine_share``). Each share is rounded and
-    gives at least one iteration when positive; the phases keep at least one.
-    ``Segment.phase`` is the position in ``order``, plus one after a warm start (phase 0).
+    ``order``, then the refinement segment (``refine_share``).
+
+    Each share is rounded and gives at least one iteration when positive. Every phase
+    gets at least one iteration, so at least one segment (:func:`phase_iterations`): where
+    the rounded shares leave the phases fewer iterations than there are phases, the
+    refinement yields what they lack first, then the warm start, each down to one
+    iteration. A budget under :func:`smallest_plan` is a ValueError (``PPOCCS.validate``
+    refuses it first). ``Segment.phase`` is the position in ``order``, plus one after a
+    warm start (phase 0).
     """
-    warm = _share_iterations(total_iterations, warm_share, keep=1)
-    refine = _share_iterations(total_iterations, refine_share, keep=1 + warm)
+    smallest = smallest_plan(len(order), warm_share, refine_share)
+    if total_iterations < smallest:
+        raise ValueError(f"{total_iterations} iterations, and the plan needs {smallest}")
+    warm = _share_iterations(total_iterations, warm_share)
+    refine = _share_iterations(total_iterations, refine_share)
+    lacking = max(0, len(order) - (total_iterations - warm - refine))
+    refine, lacking = _yield(refine, lacking)
+    warm, lacking = _yield(warm, lacking)
     phases = total_iterations - warm - refine
     first = 1 if warm else 0
     segments: list[Segment] = []
@@ -198,12 +231,17 @@ def plan_segments(
     return segments
 
 
-def _share_iterations(total: int, share: float, keep: int) -> int:
+def _share_iterations(total: int, share: float) -> int:
     """``share`` of ``total`` iterations, rounded, at least one when the share is
-    positive, and leaving ``keep`` iterations to the rest of the plan."""
-    if share <= 0 or total <= keep:
-        return 0
-    return min(total - keep, max(1, round(total * share)))
+    positive."""
+    return max(1, round(total * share)) if share > 0 else 0
+
+
+def _yield(iterations: int, lacking: int) -> tuple[int, int]:
+    """A share's iterations after it gives the phases up to ``lacking`` of them, keeping
+    one (a positive share keeps its segment); and what the phases still lack."""
+    given = min(lacking, max(0, iterations - 1))
+    return iterations - given, lacking - given
 
 
 def refine_weight(preference: np.ndarray, scales: np.ndarray) -> np.ndarray:
