@@ -193,7 +193,7 @@ def test_a_pipelined_run_is_reproducible_and_records_its_engine(tmp_path):
 
     tiny = {
         "env": "ant",
-        "steps": 256,
+        "steps": 384,  # 6 iterations: a warm start, 4 phases and a refinement
         "num_envs": 4,
         "num_steps": 16,
         "segments_per_phase": 1,

@@ -77,7 +77,7 @@ def test_resume_continues_exactly(tmp_path):
 
 @pytest.mark.slow
 def test_short_ant_run_writes_every_topic(isolated_runs_dir):
-    settings = {"env": "ant", "steps": 4096, "num_envs": 2, "num_steps": 512, "value_episodes": 1}
+    settings = {"env": "ant", "steps": 6144, "num_envs": 2, "num_steps": 512, "value_episodes": 1}
     settings |= {"segments_per_phase": 1, "ppo": {"epochs": 1, "num_minibatches": 2}}
     folder, _, result = train(settings, isolated_runs_dir)
     assert result.status == "finished"
@@ -95,7 +95,7 @@ def test_short_ant_run_writes_every_topic(isolated_runs_dir):
     assert len(update["explained_variance"]) == 4 and update["steps_per_second"] > 0
     record = folder.load()
     assert record.objective_scales is not None and len(record.objective_scales) == 4
-    assert record.config["ppo"]["clip"] == 0.2 and record.totals.steps == 4096
+    assert record.config["ppo"]["clip"] == 0.2 and record.totals.steps == 6144
 
 
 def test_divergence_marks_the_run_failed_and_keeps_the_checkpoint(isolated_runs_dir, monkeypatch):

@@ -142,7 +142,9 @@ def short_ant(tmp_path, monkeypatch):
 TINY_PIXELS = {
     "env": SHORT,
     "obs": "pixels",
-    "steps": 128,  # 2 iterations of 2 copies x 32 steps: each frame costs ~75 ms here
+    # 6 iterations of 2 copies x 32 steps, the fewest that give a warm start, 4 phases and
+    # a refinement one each: each frame costs ~75 ms here
+    "steps": 384,
     "num_envs": 2,
     "num_steps": 32,
     "segments_per_phase": 1,
@@ -160,7 +162,7 @@ def test_replays_in_the_training_process_leave_its_frames_alone(short_ant, tmp_p
     # process: a second renderer that opens and closes its own OpenGL context) must
     # leave every update and training episode as it is without them. Before
     # pixels.render_frame, the copies rendered in whichever context was current.
-    fixed = {"weights": "fixed", "reuse": "last", "steps": 256}  # 4 iterations
+    fixed = {"weights": "fixed", "reuse": "last"}
     a, _, _ = train(TINY_PIXELS | fixed | {"value_by": "training"}, tmp_path / "a")
     b, _, _ = train(
         TINY_PIXELS | fixed | {"value_by": "eval", "initial_member": False}, tmp_path / "b"
