@@ -15,7 +15,7 @@ from v2f_cli.learn.trainer_state import load_trainer_checkpoint
 from v2f_cli.report.ccs_report import ccs_run_data, corners_table, summary_lines
 
 NAMES = ["target1", "target2"]
-# with a refinement, so a run's last checkpoint holds its final AOLS (the bench's tests)
+# with a refinement, so a run's last checkpoint holds its final AOLS
 REFINED = TINY | {"refine_share": 0.25, "value_by": "eval", "value_episodes": 2}
 
 
