@@ -83,6 +83,16 @@ def test_runs_list_shows_a_run_of_another_version_as_one_warning(runs):
     assert "No runs this v2f can read" in runner.invoke(app, ["runs", "list"]).stdout
 
 
+def test_compare_warns_of_a_run_it_cannot_read_and_compares_the_rest(runs):
+    root, ccs, ppo = runs
+    set_json_version(root / ccs / "run.json", None)
+    result = runner.invoke(app, ["compare", "--format", "json"])
+    assert result.exit_code == 0, result.output
+    assert [[r["run"] for r in c["runs"]] for c in json.loads(result.stdout)["columns"]] == [[ppo]]
+    (warning,) = result.stderr.strip().splitlines()
+    assert warning.startswith("warning: ") and str(root / ccs / "run.json") in warning
+
+
 def test_eval_refuses_a_snapshot_of_another_version(runs):
     root, ccs, _ = runs
     path = root / ccs / "policies" / "final.pt"

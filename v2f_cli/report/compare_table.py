@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import io
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +34,7 @@ from v2f_cli.learn.methods import method_of
 from v2f_cli.number_text import fixed, general
 from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.run_record import RunRecord
-from v2f_cli.registry.runs import RunFolder, list_runs, open_run, shown_status
+from v2f_cli.registry.runs import RunFolder, open_run, scan_runs, shown_status
 from v2f_cli.report.front import (
     FrontQuality,
     FrontScale,
@@ -92,7 +93,10 @@ def select_runs(refs: list[str], runs_dir, env: str | None) -> list[tuple[RunFol
             "nothing to compare: name runs or labels around 'vs', e.g. "
             "'v2f compare single-objective vs PPO_CCS'"
         )
-    finished = _finished(list_runs(runs_dir))
+    listing = scan_runs(runs_dir)
+    for why in listing.unreadable:  # as `v2f runs list` does: skipped, never silently
+        print(f"warning: {why}", file=sys.stderr)
+    finished = _finished(listing.runs)
     if not refs:
         if env is not None:
             finished = [(f, r) for f, r in finished if r.env == env]
