@@ -38,8 +38,11 @@ def test_the_bound_reads_in_normalised_units_with_delta_r_beside_it(runs):
         f"{gap} normalised units (objective / its scale)"
     )
     meaning = rows["what it means"]
-    assert meaning.startswith(f"no policy can beat the best member of S by more than {gap} ")
-    assert "at any weight on the normalised objectives, by AOLS's optimistic bound" in meaning
+    assert meaning.startswith(
+        f"AOLS's optimistic bound: no policy beats the best member of S by more than {gap} "
+    )
+    assert "at any weight on the normalised objectives, if each explored weight's" in meaning
+    assert "'v2f ccs RUN --against OTHER' checks it" in meaning
     assert meaning == bound_meaning(summary.delta_max, True, summary.final_bound.converged)
     assert rows["Delta_r"] == (
         f"{summary.delta_r:.4f} (relative: Delta_max / |V_US| at the marginal weight)"

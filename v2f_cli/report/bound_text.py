@@ -2,7 +2,8 @@
 
 Delta_max is the largest improvement V_US(w) - V*_S(w) over the corner weights, on
 normalised objectives (raw value / the run's objective scale): by AOLS's optimistic
-bound, at no weight w can a policy's w.v beat the best member of S by more than it.
+bound, at no weight w can a policy's w.v beat the best member of S by more than it, if
+each explored weight's segment came within epsilon of the best there.
 Delta_r divides it by |V_US| at the marginal weight; normalised values cross zero, so
 a Delta_r of 4.68 was a gap of 3.67 units (Ant, `make run`) and, alone, reads as a
 468% one. So the absolute gap comes first, in words, and Delta_r only beside it.
@@ -46,10 +47,15 @@ def bound_meaning(delta_max: float | None, whole_simplex: bool, converged: bool)
             f"no bound yet {where}: an extreme weight was never explored, so AOLS's "
             "optimistic bound is unbounded"
         )
+    # The bound trusts each explored weight's segment to be within epsilon of the best
+    # there; specialists trained at one weight beat it on toy, Ant and mo-halfcheetah
+    # (docs/REPRODUCTION.md), so the sentence says what it assumes and how to check it.
     meaning = (
-        f"no policy can beat the best member of S by more than "
-        f"{fixed(delta_max, DELTA_MAX_DECIMALS)} normalised units {where}, by AOLS's "
-        "optimistic bound"
+        f"AOLS's optimistic bound: no policy beats the best member of S by more than "
+        f"{fixed(delta_max, DELTA_MAX_DECIMALS)} normalised units {where}, if each "
+        "explored weight's segment came within epsilon of the best there (short "
+        "segments need not: 'v2f ccs RUN --against OTHER' checks it against measured "
+        "policies)"
     )
     return meaning + ("; AOLS converged (Delta_max within its epsilon)" if converged else "")
 
