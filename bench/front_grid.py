@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-from v2f_cli.ccs.aols import AOLS
 from v2f_cli.envs.presets import get_preset
 from v2f_cli.learn.methods import method_of
 from v2f_cli.registry.eval_cache import EvalResult, load_cached
@@ -50,17 +49,6 @@ def cheapest_walker(preset, members: list[EvalResult]) -> dict | None:
         return None
     best = max(walkers, key=lambda r: r.mean[ctrl])
     return {"rctrl": best.mean[ctrl], "rfor": best.mean[forward], "policy": best.policy}
-
-
-def final_aols(folder) -> AOLS:
-    """AOLS as a run's last checkpoint holds it, with the region lifted: over the whole
-    simplex (the run's final state when a refinement followed the phases)."""
-    from v2f_cli.learn.trainer_state import load_trainer_checkpoint
-
-    _, state = load_trainer_checkpoint(folder.last_checkpoint)
-    aols = AOLS.from_dict(state.schedule["aols"])
-    aols.set_region(None)
-    return aols
 
 
 def evaluations(folder, record, episodes: int, seed: int) -> dict[str, EvalResult]:

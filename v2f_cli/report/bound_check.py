@@ -99,11 +99,14 @@ def claims_at(aols: AOLS, weights: np.ndarray) -> list[Claim]:
 
 
 def final_aols(folder: RunFolder, record: RunRecord) -> AOLS:
-    """AOLS as the run ended: its last checkpoint's, with the finish replayed on it."""
-    from v2f_cli.ccs.aols import AOLS
-    from v2f_cli.learn.schedule import optimistic_caps
+    """AOLS as the run ended. The last checkpoint is written before the run's finish,
+    so the finish is done again here by the schedule that did it in the run: the phases
+    end (the region lifts) and the warm start's waiting policies are offered to S."""
+    from v2f_cli.config import build_config
+    from v2f_cli.envs.presets import get_preset
+    from v2f_cli.learn.methods import method_of
+    from v2f_cli.learn.schedule import AolsSchedule
     from v2f_cli.learn.trainer_state import load_trainer_checkpoint
-    from v2f_cli.registry.run_record import CcsPolicy
 
     if record.status != "finished":
         raise UserError(
@@ -113,19 +116,18 @@ def final_aols(folder: RunFolder, record: RunRecord) -> AOLS:
     if not folder.last_checkpoint.is_file():
         raise UserError(f"run {record.id} has no checkpoint ({folder.last_checkpoint}) to read")
     _, state = load_trainer_checkpoint(folder.last_checkpoint)
-    aols = AOLS.from_dict(state.schedule["aols"])
-    if not aols.members and not state.waiting:
+    cfg = build_config(record.config)
+    schedule = method_of(cfg.algo).schedule(cfg, get_preset(record.env))
+    assert isinstance(schedule, AolsSchedule)  # check_against admits PPO_CCS runs only
+    schedule.load_state_dict(state.schedule)
+    if not schedule.aols.members and not state.waiting:
         raise UserError(f"run {record.id} has an empty CCS: its bound claims nothing")
-    aols.set_region(None)
-    if state.waiting:
-        scales = np.asarray(state.scales, dtype=float)
-        for policy in state.waiting:
-            raw = np.asarray(policy.raw)
-            label = CcsPolicy(snapshot=policy.name, raw=policy.raw, weight=policy.weight)
-            aols.add_member(raw / scales, label=label.model_dump())
-        measured = [e.value for e in aols.explored] + [m.value for m in aols.members]
-        aols.set_v_max(optimistic_caps(np.array(measured)))
-    return aols
+    schedule.end_phases()
+    scales = np.asarray(state.scales, dtype=float)
+    for policy in state.waiting:
+        raw = np.asarray(policy.raw)
+        schedule.add_member(policy.name, raw, raw / scales, np.asarray(policy.weight))
+    return schedule.aols
 
 
 @dataclass(frozen=True)
