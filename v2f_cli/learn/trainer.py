@@ -691,8 +691,6 @@ class Trainer:
             steps=self.step,
             iterations=self.iteration,
             episodes=self.episodes,
-            replay_steps=self.replay_counts.steps,
-            replay_episodes=self.replay_counts.episodes,
             replays=self.replay_counts.model_copy(deep=True),
             checkpoint_at=checkpoint_at,
         )

@@ -8,7 +8,7 @@ import socket
 from datetime import UTC, datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, computed_field
 
 from v2f_cli.registry.schema import RUN_RECORD
 
@@ -91,12 +91,19 @@ class Totals(BaseModel):
     steps: int = 0
     iterations: int = 0
     episodes: int = 0
-    replay_steps: int = Field(
-        0, description="Env steps of the replays that steer training (replays.*), in all."
-    )
-    replay_episodes: int = Field(0, description="Their episodes, in all.")
     replays: Replays = Field(default_factory=Replays)
     checkpoint_at: str | None = Field(None, description="When the last checkpoint was written.")
+
+    # Written into run.json for its readers, derived from ``replays`` (never stored apart)
+    @computed_field(description="Env steps of the replays that steer training, in all.")  # type: ignore[prop-decorator]
+    @property
+    def replay_steps(self) -> int:
+        return self.replays.steps
+
+    @computed_field(description="Their episodes, in all.")  # type: ignore[prop-decorator]
+    @property
+    def replay_episodes(self) -> int:
+        return self.replays.episodes
 
 
 class CcsPolicy(BaseModel):
