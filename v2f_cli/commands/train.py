@@ -136,11 +136,17 @@ def setting_option(flag: str, name: str, help: str | None = None) -> typer.model
 
 def train_in(folder, trainer, resumed: bool, out: Console):
     """Train ``folder``'s run with progress on the console; a failure is one line, exit 1."""
+    from v2f_cli.envs.single import time_limit
+    from v2f_cli.learn.methods import method_of
+    from v2f_cli.learn.replay_plan import replay_plan_text
     from v2f_cli.learn.session import StopFlag, TrainingFailed, run_training
 
     record = folder.load()
     out.print(f"run [bold]{record.id}[/] ({record.label} on {record.env})")
     out.print(f"folder {folder.path}")
+    if method_of(trainer.cfg.algo).has_ccs:
+        limit = time_limit(trainer.preset)
+        out.print(replay_plan_text(trainer.cfg, trainer.segments, limit))
     names = trainer.preset.vocabulary.shorts
     err = Console(file=sys.stderr)
     stop = StopFlag(

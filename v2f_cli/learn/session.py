@@ -23,11 +23,13 @@ from v2f_cli.config import TrainConfig
 from v2f_cli.envs.engine import resolve_engine
 from v2f_cli.envs.preference import preference_weights
 from v2f_cli.envs.presets import EnvPreset, get_preset
+from v2f_cli.envs.single import time_limit
 from v2f_cli.errors import StorageError, UserError
 from v2f_cli.learn.device import resolve_device
 from v2f_cli.learn.methods import method_of
 from v2f_cli.learn.ppo import NonFiniteError
 from v2f_cli.learn.records import TOPIC_EVAL
+from v2f_cli.learn.replay_plan import fit_replays
 from v2f_cli.learn.stop import StopFlag
 from v2f_cli.learn.trainer import Progress, Trainer, TrainResult
 from v2f_cli.registry.mcap_log import RunLogWriter, replace_log
@@ -94,6 +96,9 @@ def start_run(cfg: TrainConfig, runs_dir: Path) -> tuple[RunFolder, Trainer]:
             "device": resolve_device(cfg.device),
         }
     )
+    method = method_of(cfg.algo)
+    if method.has_ccs:  # PPO_CCS replays; at its defaults, a bounded share of the budget
+        cfg = fit_replays(cfg, method.schedule(cfg, preset).segments, time_limit(preset))
     folder, _ = create_run(
         runs_dir,
         {
