@@ -7,7 +7,9 @@ every contestant alike, each repetition runs:
 * v2f PPO_CCS with the paper's settings (8 copies x 2048 steps, 32 minibatches of
   512, 10 epochs, 64-64 tanh MLPs, a 4-headed critic, AOLS at every segment end),
   once per variant ``engine:torch_threads``, through the trainer API exactly as
-  ``v2f train`` runs it (run folder, MCAP log, checkpoints, snapshots included);
+  ``v2f train`` runs it (run folder, MCAP log, checkpoints, snapshots included), at
+  v2f's defaults otherwise: the replays that value and select S's members are part
+  of its wall time (``replay_steps`` says how many it played; SB3 has none);
 * Stable-Baselines3 PPO with the same sizes: DummyVecEnv of 8 Ant-v5 (the preset's
   kwargs), Monitor on each copy, VecNormalize on observations only (v2f normalises
   observations too), n_steps 2048, batch_size 512, n_epochs 10, net_arch 64-64,
@@ -121,10 +123,6 @@ def run_v2f(args, algo: str, engine: str, threads: int) -> dict:
         "torch_threads": threads,
         "engine": engine,
         "engine_workers": args.workers,
-        # Training throughput: the one-off replays that pick the reported policy at the
-        # end (learn/selection.py) are not training and SB3 has none; the bench's
-        # iteration_steps_per_second leaves them out either way.
-        "select_by": "training",
         "ppo": {"epochs": args.epochs, "num_minibatches": max(1, batch // args.minibatch_size)},
         "log_std_init": args.log_std,
     }
@@ -137,6 +135,7 @@ def run_v2f(args, algo: str, engine: str, threads: int) -> dict:
         result = run_training(folder, trainer, None, StopFlag())
         wall = time.perf_counter() - t0
         updates = [m.data for m in read_log(folder.log_path, [TOPIC_UPDATE])]
+        replay_steps = folder.load().totals.replay_steps
     if result.status != "finished":
         raise RuntimeError(f"v2f run ended {result.status}")
     steps = cfg.iterations * cfg.batch_size
@@ -144,8 +143,9 @@ def run_v2f(args, algo: str, engine: str, threads: int) -> dict:
     return {
         "steps": steps,
         "wall_seconds": wall,
-        "steps_per_second": steps / wall,
+        "steps_per_second": steps / wall,  # the replays that steer PPO_CCS included
         "iteration_steps_per_second": steps / iter_wall,
+        "replay_steps": replay_steps,
     }
 
 

@@ -150,7 +150,8 @@ class TrainConfig(BaseModel):
         description=(
             "Rank the CCS members for --prefer by deterministic replays on held-out seeds "
             "(eval) or, cheaper where replays are slow (pixels), by the returns measured "
-            "during training (training)."
+            "during training (training). Left unset, training where one replay per member "
+            "would pass a quarter of the budget."
         ),
     )
     select_episodes: int = Field(
@@ -159,7 +160,8 @@ class TrainConfig(BaseModel):
         description=(
             "Deterministic replays per CCS member (and the refined policy) that rank them "
             "for --prefer; fewer is faster and noisier (with 5, a refined walker that fell "
-            "in some replays lost to a member: docs/REPRODUCTION.md)."
+            "in some replays lost to a member: docs/REPRODUCTION.md). Left unset, fewer "
+            "where the replays' worst case would pass a quarter of the budget."
         ),
     )
     value_by: Literal["training", "eval"] = Field(
@@ -168,11 +170,17 @@ class TrainConfig(BaseModel):
             "PPO_CCS: the value a segment hands to AOLS (and S keeps): the mean return of "
             "value_episodes deterministic replays as the segment ends (eval, what `v2f "
             "eval` would measure) or of the training episodes that ended in its last "
-            "iteration (training: the paper's, and no replays to pay for)."
+            "iteration (training: the paper's, and no replays to pay for). Left unset, "
+            "training where one replay per policy would pass a quarter of the budget."
         ),
     )
     value_episodes: int = Field(
-        5, ge=1, description="Replays per segment end with value_by = eval; more: less noise."
+        5,
+        ge=1,
+        description=(
+            "Replays per segment end with value_by = eval; more: less noise. Left unset, "
+            "fewer where the replays' worst case would pass a quarter of the budget."
+        ),
     )
     initial_member: bool = Field(
         True,
