@@ -151,3 +151,13 @@ def test_the_smallest_budget_counts_the_phase_order_and_the_shape():
     two = settings | {"phase_order": ["forward", "survive"], "steps": 3072}
     with pytest.raises(UserError, match=r"2 phases, .* need 4, .*works is --steps 4096$"):
         method_of("ppo-ccs").validate(build_config(two), preset)
+
+
+def test_the_label_names_the_segments_per_phase_where_they_differ_from_the_default():
+    # two runs that explore different numbers of weights are different columns in compare
+    preset = get_preset("toy")
+    ccs = method_of("ppo-ccs")
+    assert ccs.label(build_config({"env": "toy", "segments_per_phase": 2}), preset) == (
+        "PPO_CCS (segments 2)"
+    )
+    assert ccs.label(build_config({"env": "toy", "segments_per_phase": 5}), preset) == "PPO_CCS"

@@ -105,10 +105,10 @@ def test_runs_with_the_initial_member_are_seeded_and_resume_exactly(tmp_path):
 def test_the_label_says_so_and_training_values_refuse_it(tmp_path):
     preset = get_preset("toy")
     assert method_of("ppo-ccs").label(build_config(INIT), preset) == (
-        "PPO_CCS (no warm) (no refine)"
+        "PPO_CCS (no warm) (no refine) (segments 2)"
     )
     assert method_of("ppo-ccs").label(build_config(EVAL), preset) == (
-        "PPO_CCS (no init) (no warm) (no refine)"
+        "PPO_CCS (no init) (no warm) (no refine) (segments 2)"
     )
     # the default, and left out where it cannot be: training values, single-objective PPO
     assert build_config({"env": "toy"}).initial_member is True

@@ -77,7 +77,7 @@ def test_the_refinement_trains_the_selected_member_outside_the_ccs(tmp_path):
     assert result.status == "finished"
     record = folder.load()
     summary = record.summary
-    assert record.label == "PPO_CCS (value training) (no warm) (refine 0.25)"
+    assert record.label == "PPO_CCS (value training) (no warm) (refine 0.25) (segments 2)"
     refined = summary.refined
     assert refined is not None and refined.snapshot == "final"
     assert refined.steps == 4 * 128

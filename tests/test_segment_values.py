@@ -88,7 +88,7 @@ def test_single_objective_ppo_replays_nothing_and_the_label_names_eval_values(
     preset = get_preset("toy")
     assert (
         method_of("ppo-ccs").label(build_config(EVAL), preset)
-        == "PPO_CCS (no init) (no warm) (no refine)"
+        == "PPO_CCS (no init) (no warm) (no refine) (segments 2)"
     )
     ppo = EVAL | {"algo": "ppo", "objective": "target1"}
     assert method_of("ppo").label(build_config(ppo), preset) == "PPO (R1)"

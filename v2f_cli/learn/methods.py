@@ -91,6 +91,8 @@ class PPOCCS:
             label += f" (warm {cfg.warm_share:g})" if cfg.warm_share > 0 else " (no warm)"
         if cfg.refine_share != DEFAULTS.refine_share:  # the paper refines nothing
             label += f" (refine {cfg.refine_share:g})" if cfg.refine_share > 0 else " (no refine)"
+        if cfg.segments_per_phase != DEFAULTS.segments_per_phase:  # other weights explored
+            label += f" (segments {cfg.segments_per_phase})"
         return label
 
     def validate(self, cfg: TrainConfig, preset: EnvPreset) -> None:
