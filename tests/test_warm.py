@@ -79,7 +79,8 @@ def test_the_warm_segment_trains_under_the_preference_and_enters_s(tmp_path):
     folder, _, result = train(WARM, tmp_path)
     assert result.status == "finished"
     record = folder.load()
-    assert record.label == "PPO_CCS (value training) (warm 0.25) (no refine) (segments 2)"  # TINY: the paper's
+    # TINY: the paper's values, 2 segments per phase
+    assert record.label == "PPO_CCS (value training) (warm 0.25) (no refine) (segments 2)"
     scales = np.asarray(record.objective_scales)
     updates = [m.data for m in read_log(folder.log_path, [rec.TOPIC_UPDATE])]
     warm = [u for u in updates if u["segment"] == 0]
