@@ -225,3 +225,35 @@ def test_cli_refuses_too_few_episodes_for_a_standard_error(runs, toy_with_front)
     _, ccs, ppo = runs
     line = one_error_line(runner.invoke(app, ["ccs", ccs, "--against", ppo, "--episodes", "1"]))
     assert "--episodes 2" in line
+
+
+def test_compare_shows_each_ppo_ccs_columns_bound_check_against_the_table(runs, toy_with_front):
+    root, ccs, ppo = runs
+    checked = runner.invoke(app, ["ccs", ccs, "--against", ppo, "--format", "json"])
+    assert checked.exit_code == 0, checked.output
+    rows = json.loads(checked.stdout)["bound_check"]["rows"]
+    compared = runner.invoke(app, ["compare", ccs, ppo, "--format", "json"])
+    assert compared.exit_code == 0, compared.output
+    columns = {c["runs"][0]["run"]: c for c in json.loads(compared.stdout)["columns"]}
+    # the same claims against the same policies (both runs' offered ones) as --against
+    bound = columns[ccs]["bound"]
+    assert bound["checked"] == len(rows) == len(front_test_weights(toy_with_front))
+    assert bound["false"] == sum(r["verdict"] == "FALSE BOUND" for r in rows)
+    excess = [r["utility"] - r["claim"] for r in rows if r["claim"] is not None]
+    assert bound["worst_excess"] == pytest.approx(max(excess))
+    assert columns[ppo]["bound"] is None  # PPO claims no bound
+    table = runner.invoke(app, ["compare", ccs, ppo])
+    assert table.exit_code == 0, table.output
+    (line,) = [ln for ln in table.output.splitlines() if ln.startswith("│ bound false at")]
+    assert f"{bound['false']} of {bound['checked']}" in line and line.count(" - ") >= 1
+    csv_text = runner.invoke(app, ["compare", ccs, ppo, "--format", "csv"]).stdout
+    assert f"bound false at (test weights),{columns[ccs]['label']},{bound['false']}" in csv_text
+
+
+def test_compare_without_a_front_block_checks_no_bound(runs):
+    _, ccs, ppo = runs
+    compared = runner.invoke(app, ["compare", ccs, ppo, "--format", "json"])
+    assert compared.exit_code == 0, compared.output
+    assert all(c["bound"] is None for c in json.loads(compared.stdout)["columns"])
+    lines = runner.invoke(app, ["compare", ccs, ppo]).output.splitlines()
+    assert not [ln for ln in lines if ln.startswith("│ bound false at")]

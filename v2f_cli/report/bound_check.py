@@ -249,3 +249,53 @@ def bound_table(rows: list[BoundRow], shorts: list[str]) -> Table:
         "standard errors of its evaluation episodes"
     )
     return table
+
+
+class ColumnBound(BaseModel):
+    """A PPO_CCS column of `v2f compare`: its runs' final bounds held against every
+    policy the table evaluated, at the test weights (:func:`bound_rows` per run)."""
+
+    checked: int  # test weights x the column's runs
+    false: int  # of them, a measured policy above the claim by more than the noise
+    worst_excess: float | None  # max over them of measured utility - claim (w.z); None: no
+    # finite claim
+
+
+def column_bound(
+    runs: list[tuple[RunFolder, RunRecord]],
+    front: FrontSpec,
+    weights: np.ndarray,
+    results: list[EvalResult],
+) -> ColumnBound | None:
+    """The bound check of one column's runs; None where a run's final bound cannot be
+    rebuilt (no checkpoint, no objective scales) or an evaluation is too short for a
+    standard error: compare then leaves the cell empty rather than fail."""
+    if any(len(r.returns) < MIN_EPISODES for r in results):
+        return None
+    rows: list[BoundRow] = []
+    for folder, record in runs:
+        if record.objective_scales is None:
+            return None
+        try:
+            aols = final_aols(folder, record)
+        except UserError:
+            return None
+        scales = np.asarray(record.objective_scales, dtype=float)
+        rows += bound_rows(aols, scales, front, weights, results)
+    excess = [r.utility - r.claim for r in rows if r.claim is not None]
+    return ColumnBound(
+        checked=len(rows),
+        false=sum(r.verdict == "FALSE BOUND" for r in rows),
+        worst_excess=max(excess) if excess else None,
+    )
+
+
+def column_bound_text(bound: ColumnBound | None, digits: int = 4) -> str:
+    """A compare cell: ``3 of 5 (worst +0.4800)``; ``-`` where nothing was checked."""
+    if bound is None:
+        return "-"
+    text = f"{bound.false} of {bound.checked}"
+    if bound.worst_excess is not None:
+        sign = "+" if bound.worst_excess >= 0 else ""
+        text += f" (worst {sign}{fixed(bound.worst_excess, digits)})"
+    return text

@@ -35,6 +35,7 @@ from v2f_cli.number_text import fixed, general
 from v2f_cli.registry.eval_cache import EvalResult
 from v2f_cli.registry.run_record import RunRecord
 from v2f_cli.registry.runs import RunFolder, open_run, scan_runs, shown_status
+from v2f_cli.report.bound_check import NOISE_SE, ColumnBound, column_bound, column_bound_text
 from v2f_cli.report.front import (
     FrontQuality,
     FrontScale,
@@ -47,6 +48,8 @@ from v2f_cli.report.front import (
 )
 
 ENV_RETURN = "env return"
+#: The row of the PPO_CCS columns' bound check (with_bounds).
+BOUND_ROW = "bound false at (test weights)"
 LENGTH = "episode length"
 
 
@@ -206,6 +209,10 @@ class RunEval:
     result: EvalResult
     cache_file: str
     policy_values: list[list[float]]
+    #: The run's folder and every offered policy's evaluation, for the bound check (a
+    #: PPO_CCS run's claim against every policy of the table); None: not checked.
+    folder: RunFolder | None = None
+    offered_results: list[EvalResult] | None = None
 
 
 def _stats(x: np.ndarray) -> tuple[float, float]:
@@ -268,6 +275,8 @@ class ComparisonColumn(BaseModel):
     std: list[float]
     front: ColumnFront
     preferences: ColumnPreferences | None = None
+    #: PPO_CCS columns: their final bounds against the table's policies (bound_check).
+    bound: ColumnBound | None = None
     cost: ColumnCost
 
 
@@ -350,7 +359,7 @@ def compare_data(evals: list[RunEval], preset: EnvPreset) -> Comparison:
             )
         )
     data = Comparison(env=evals[0].record.env, rows=rows, columns=columns, front_scale=scale)
-    return with_preferences(data, preset, by_label)
+    return with_bounds(with_preferences(data, preset, by_label), preset, by_label)
 
 
 # ---------------------------------------------------------------- test preferences
@@ -393,6 +402,28 @@ def with_preferences(
     return data.model_copy(update={"columns": columns, "test_weights": weights.tolist()})
 
 
+def with_bounds(
+    data: Comparison, preset: EnvPreset, by_label: dict[str, list[RunEval]]
+) -> Comparison:
+    """``data`` with each PPO_CCS column's bound check at the test weights, against
+    every policy the table evaluated; unchanged without test weights or evaluations."""
+    if preset.front is None or data.test_weights is None:
+        return data
+    evals = [e for group in by_label.values() for e in group]
+    if any(e.offered_results is None for e in evals):
+        return data
+    results = [r for e in evals for r in e.offered_results or []]
+    weights = np.asarray(data.test_weights, dtype=float)
+    columns = []
+    for column, group in zip(data.columns, by_label.values(), strict=True):
+        bound = None
+        if method_of(group[0].record.algo).has_ccs:
+            runs = [(e.folder, e.record) for e in group if e.folder is not None]
+            bound = column_bound(runs, preset.front, weights, results)
+        columns.append(column.model_copy(update={"bound": bound}))
+    return data.model_copy(update={"columns": columns})
+
+
 def weight_text(w: list[float]) -> str:
     return "(" + ", ".join(general(x, 3) for x in w) + ")"
 
@@ -409,6 +440,8 @@ def preference_rows(data: Comparison, digits: int = 4) -> list[tuple[str, list[s
     ]
     rows.append(("utility loss, max", [fixed(p.loss_max, digits) for p in prefs]))
     rows.append(("utility loss, mean", [fixed(p.loss_mean, digits) for p in prefs]))
+    if any(c.bound is not None for c in data.columns):
+        rows.append((BOUND_ROW, [column_bound_text(c.bound, digits) for c in data.columns]))
     return rows
 
 
@@ -428,6 +461,8 @@ def preference_csv_rows(data: Comparison) -> list[list[str]]:
         ]
         named += [("utility loss, max", p.loss_max), ("utility loss, mean", p.loss_mean)]
         lines += [[name, c.label, repr(v), "", str(c.n_runs), ""] for name, v in named]
+        if c.bound is not None:
+            lines.append([BOUND_ROW, c.label, str(c.bound.false), "", str(c.n_runs), ""])
     return lines
 
 
@@ -443,6 +478,13 @@ def preference_note(data: Comparison) -> str:
         "normalised objectives z): the best w.z over the column's evaluated policies, "
         "every run's; utility loss: the best of the whole table at w less the column's, "
         "max and mean over the test weights"
+        + (
+            f"; {BOUND_ROW}: test weights (x runs) where a policy of the table beats the "
+            f"run's final bound (its claim V_US) by more than {general(NOISE_SE)} standard "
+            "errors, and the largest excess, as 'v2f ccs RUN --against' shows them"
+            if any(c.bound is not None for c in data.columns)
+            else ""
+        )
     )
 
 
