@@ -148,6 +148,9 @@ TINY_PIXELS = {
     "num_envs": 2,
     "num_steps": 32,
     "segments_per_phase": 1,
+    # replays at this budget would pass the replay plan's quarter: given, so kept
+    "value_by": "eval",
+    "select_by": "eval",
     "select_episodes": 1,
     "value_episodes": 1,  # each replay renders its frames
     "checkpoint_every": 1,
@@ -196,7 +199,7 @@ def test_a_tiny_pixel_run_trains_evaluates_and_resumes(short_ant, tmp_path):
     assert result.exit_code == 0, result.output
     evaluated = json.loads(result.stdout)["results"]
     assert evaluated and all(e["lengths"] == [20] and len(e["mean"]) == 4 for e in evaluated)
-    for command in (["explain", record.id], ["ccs", record.id], ["compare", "PPO_CCS"]):
+    for command in (["explain", record.id], ["ccs", record.id], ["compare", record.label]):
         result = runner.invoke(app, [*command, "--episodes", "1", *runs])
         assert result.exit_code == 0, result.output
 
