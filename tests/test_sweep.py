@@ -287,7 +287,10 @@ def test_sweep_file_mistakes_are_one_line(tmp_path):
 
 
 #: Sweep files whose budget is not the evidence's 1M steps, and why.
-OTHER_BUDGETS = {"make_run.toml": 400_000}  # `make run`'s training on three seeds
+OTHER_BUDGETS = {
+    "make_run.toml": 400_000,  # `make run`'s training on three seeds
+    "specialists_mo_200k.toml": 200_000,  # specialists sharing one PPO_CCS run's 1M steps
+}
 
 
 def test_the_benchmark_and_example_sweep_files_are_valid():
