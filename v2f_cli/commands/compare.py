@@ -86,11 +86,9 @@ def compare(
         offered = [resolve_policy(folder, record, p) for p in record.summary.offered]
         with episode_bar(f"evaluating {record.id}") as on_episode:
             done = evaluate_policies(folder, record, offered, episodes, seed, on_episode)
-        values = [done[p].result.mean for p in offered]
         results = [done[p].result for p in offered]
-        evals.append(
-            ct.RunEval(record, done[policy].result, str(done[policy].path), values, folder, results)
-        )
+        chosen = done[policy]
+        evals.append(ct.RunEval(record, chosen.result, str(chosen.path), folder, results))
     data = ct.compare_data(evals, get_preset(picked[0][1].env))
     if output_format is CompareFormat.table:
         stdout_console().print(ct.compare_table(data))

@@ -69,10 +69,10 @@ def fit_replays(cfg: TrainConfig, segments: list[Segment], time_limit: int | Non
         load = replay_load(candidate, segments)
         return load.worst_steps(candidate, time_limit) <= allowance
 
-    if fits(cfg):
+    worst = replay_load(cfg, segments).worst_steps(cfg, time_limit)
+    if worst <= allowance:
         return cfg
-    load = replay_load(cfg, segments)
-    share = allowance / max(1, load.worst_steps(cfg, time_limit))
+    share = allowance / worst
     fewer: dict[str, object] = {
         name: max(1, int(getattr(cfg, name) * share))
         for name in ("value_episodes", "select_episodes")

@@ -202,17 +202,20 @@ def _runs_labelled(
 
 @dataclass(frozen=True)
 class RunEval:
-    """One run's selected policy, evaluated, and the mean returns of every policy it
-    offers (its CCS members and the selected one; a PPO run, its one policy)."""
+    """One run's selected policy, evaluated, and the evaluations of every policy it
+    offers (its CCS members and the selected one; a PPO run, its one policy): its front
+    and, for a PPO_CCS run, the policies its bound is held against."""
 
     record: RunRecord
     result: EvalResult
     cache_file: str
-    policy_values: list[list[float]]
-    #: The run's folder and every offered policy's evaluation, for the bound check (a
-    #: PPO_CCS run's claim against every policy of the table); None: not checked.
-    folder: RunFolder | None = None
-    offered_results: list[EvalResult] | None = None
+    folder: RunFolder
+    offered: list[EvalResult]
+
+    @property
+    def policy_values(self) -> list[list[float]]:
+        """The mean returns of each offered policy."""
+        return [r.mean for r in self.offered]
 
 
 def _stats(x: np.ndarray) -> tuple[float, float]:
@@ -406,19 +409,16 @@ def with_bounds(
     data: Comparison, preset: EnvPreset, by_label: dict[str, list[RunEval]]
 ) -> Comparison:
     """``data`` with each PPO_CCS column's bound check at the test weights, against
-    every policy the table evaluated; unchanged without test weights or evaluations."""
+    every policy the table evaluated; unchanged without test weights."""
     if preset.front is None or data.test_weights is None:
         return data
-    evals = [e for group in by_label.values() for e in group]
-    if any(e.offered_results is None for e in evals):
-        return data
-    results = [r for e in evals for r in e.offered_results or []]
+    results = [r for group in by_label.values() for e in group for r in e.offered]
     weights = np.asarray(data.test_weights, dtype=float)
     columns = []
     for column, group in zip(data.columns, by_label.values(), strict=True):
         bound = None
         if method_of(group[0].record.algo).has_ccs:
-            runs = [(e.folder, e.record) for e in group if e.folder is not None]
+            runs = [(e.folder, e.record) for e in group]
             bound = column_bound(runs, preset.front, weights, results)
         columns.append(column.model_copy(update={"bound": bound}))
     return data.model_copy(update={"columns": columns})
